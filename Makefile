@@ -1,0 +1,44 @@
+# redress — set-up, demo, tests and benchmarks. Every target creates .venv itself.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+
+.PHONY: all build demo test test-rust test-python lint bench bench-quick clean
+
+all: build
+
+$(STAMP): requirements-dev.txt
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -r requirements-dev.txt
+	touch $@
+
+# Release build of the native module, installed editable into .venv.
+build: $(STAMP)
+	$(VENV)/bin/maturin develop --release -q
+
+demo: build
+	$(PY) -m redress demo --out out/demo
+
+test: build test-rust test-python
+
+test-rust:
+	cargo test --release -p redress-core
+
+test-python: build
+	$(PY) -m pytest -q tests/python
+
+lint: $(STAMP)
+	cargo fmt --all -- --check
+	cargo clippy --release --all-targets -- -D warnings
+	$(VENV)/bin/ruff check python tests bench
+
+bench: build
+	$(PY) bench/run.py
+
+bench-quick: build
+	$(PY) bench/run.py --quick
+
+clean:
+	rm -rf target out $(VENV)

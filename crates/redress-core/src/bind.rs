@@ -1,0 +1,241 @@
+//! Bind: repair the rest fit, then record the distance map — for every garment vertex the
+//! closest body point (triangle + barycentric), the offset to the garment in the body's
+//! local frame there, and the body normal.
+
+use crate::error::{Error, Result};
+use crate::mesh::{edge_lengths, unique_edges, validate, vertex_adjacency, TriMesh};
+use crate::position_adjust::{position_adjust, AdjustOptions, Springs};
+use crate::recover::signed_hits;
+use crate::surface::Surface;
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Which body point a garment vertex is bound to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AnchorRule {
+    /// The closest point on the body surface (default).
+    Surface,
+    /// The closest body vertex (the paper's rule).
+    Vertex,
+}
+
+/// One garment vertex's entry in the distance map.
+#[derive(Debug, Clone, Copy)]
+pub struct Anchor {
+    /// Body triangle.
+    pub tri: u32,
+    /// Barycentric coordinates of the body point in it.
+    pub bary: [f64; 3],
+    /// Offset body point → garment vertex in the local frame (tangent, bitangent, normal).
+    pub local: DVec3,
+    /// The same offset in world coordinates at rest, metres.
+    pub offset: DVec3,
+    /// Smooth body normal at the point at rest.
+    pub normal: DVec3,
+}
+
+/// Options of [`Binding::new`].
+#[derive(Debug, Clone, Copy)]
+pub struct BindOptions {
+    /// Closest surface point or closest vertex.
+    pub anchor: AnchorRule,
+    /// Distance every garment vertex keeps outside the body, metres.
+    pub clearance: f64,
+    /// Repair the rest fit (push inside vertices out, smoothly).
+    pub repair: bool,
+    /// Most push-and-smooth rounds of the repair.
+    pub repair_iterations: usize,
+    /// Spring threshold used by the repair's position adjustment.
+    pub threshold: f64,
+}
+
+impl Default for BindOptions {
+    fn default() -> Self {
+        Self { anchor: AnchorRule::Surface, clearance: 0.002, repair: true, repair_iterations: 40, threshold: 0.01 }
+    }
+}
+
+/// How much the rest repair moved the garment.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RepairReport {
+    /// Vertices inside the rest body before (pseudo-normal sign).
+    pub inside_before: usize,
+    /// Vertices closer than the clearance (or inside) before.
+    pub within_clearance_before: usize,
+    /// Vertices inside after.
+    pub inside_after: usize,
+    /// Vertices moved by more than 0.01 mm.
+    pub moved: usize,
+    /// Mean move of the moved vertices, metres.
+    pub mean_move: f64,
+    /// Largest move, metres.
+    pub max_move: f64,
+    /// Push-and-smooth rounds made.
+    pub iterations: usize,
+}
+
+/// A garment bound to a rest body: the model that every pose is dressed from.
+#[derive(Debug, Clone)]
+pub struct Binding {
+    /// The rest body.
+    pub body: Surface,
+    /// Garment triangles `(m, 3)`.
+    pub faces: Vec<[u32; 3]>,
+    /// The garment as given `(n, 3)`, metres: the reference for rest lengths and stretch.
+    pub rest: Vec<DVec3>,
+    /// The garment after the rest repair `(n, 3)`: what the distance map was taken on.
+    pub bound: Vec<DVec3>,
+    /// Edge springs with rest lengths from `rest`.
+    pub springs: Springs,
+    /// Vertex adjacency (offsets, neighbours).
+    pub adjacency: (Vec<u32>, Vec<u32>),
+    /// The distance map `(n,)`.
+    pub anchors: Vec<Anchor>,
+    /// What the repair did.
+    pub repair: RepairReport,
+    /// Options used.
+    pub options: BindOptions,
+}
+
+impl Binding {
+    /// Bind `garment` to `body` (its rest pose).
+    pub fn new(garment: TriMesh, body: TriMesh, options: BindOptions) -> Result<Self> {
+        check_options(&options)?;
+        let body = Surface::new(body);
+        let edges = unique_edges(&garment.faces);
+        let rest_len = edge_lengths(&garment.positions, &edges);
+        let springs = Springs { edges, rest: rest_len };
+        let adjacency = vertex_adjacency(garment.positions.len(), &springs.edges);
+        let (bound, repair) = if options.repair {
+            repair_rest(&body, &garment.positions, &springs, &adjacency, &options)
+        } else {
+            (garment.positions.clone(), RepairReport::default())
+        };
+        let anchors = distance_map(&body, &bound, options.anchor);
+        Ok(Self { body, faces: garment.faces, rest: garment.positions, bound, springs, adjacency, anchors, repair, options })
+    }
+
+    /// Number of garment vertices.
+    pub fn len(&self) -> usize {
+        self.rest.len()
+    }
+
+    /// True when the garment has no vertices (never, once built).
+    pub fn is_empty(&self) -> bool {
+        self.rest.is_empty()
+    }
+}
+
+fn check_options(o: &BindOptions) -> Result<()> {
+    if !(o.clearance >= 0.0 && o.clearance < 0.1) {
+        return Err(Error::InvalidOption(format!("clearance must be in [0, 0.1) metres, got {}", o.clearance)));
+    }
+    if !(o.threshold > 0.0 && o.threshold < 1.0) {
+        return Err(Error::InvalidOption(format!("threshold must be in (0, 1), got {}", o.threshold)));
+    }
+    Ok(())
+}
+
+/// Validate a garment and a body for binding.
+pub fn validate_pair(garment: &TriMesh, body: &TriMesh) -> Result<()> {
+    validate(&garment.positions, &garment.faces, "garment")?;
+    validate(&body.positions, &body.faces, "rest body")
+}
+
+/// The distance map of `x` on `body`.
+pub fn distance_map(body: &Surface, x: &[DVec3], rule: AnchorRule) -> Vec<Anchor> {
+    x.par_iter()
+        .map(|&p| {
+            let (tri, bary) = match rule {
+                AnchorRule::Surface => {
+                    let h = body.bvh.closest_point(&body.mesh, p, None);
+                    (h.tri, h.bary)
+                }
+                AnchorRule::Vertex => {
+                    let (v, t, _) = body.bvh.closest_vertex(&body.mesh, p);
+                    let f = body.mesh.faces[t as usize];
+                    let bary = [0, 1, 2].map(|k| if f[k] == v { 1.0 } else { 0.0 });
+                    (t, bary)
+                }
+            };
+            let q = body.point_at(tri, bary);
+            let n = body.smooth_normal(tri, bary);
+            let t = body.tangent(tri, n);
+            let b = n.cross(t);
+            let o = p - q;
+            Anchor { tri, bary, local: DVec3::new(o.dot(t), o.dot(b), o.dot(n)), offset: o, normal: n }
+        })
+        .collect()
+}
+
+/// Push every vertex out of the rest body to the clearance, spreading each push over its
+/// neighbourhood (Laplacian smoothing of the displacement field) so no cusp remains, then
+/// hold the springs with position adjustment; repeat until every vertex is outside.
+fn repair_rest(
+    body: &Surface,
+    x0: &[DVec3],
+    springs: &Springs,
+    adjacency: &(Vec<u32>, Vec<u32>),
+    opt: &BindOptions,
+) -> (Vec<DVec3>, RepairReport) {
+    let n = x0.len();
+    let mut x = x0.to_vec();
+    let mut hints = vec![0u32; n];
+    let tol = opt.clearance * 1e-3;
+    let mut report = RepairReport::default();
+    let weight = vec![1.0; n];
+    let pa = AdjustOptions { threshold: opt.threshold, max_passes: 20, ..Default::default() };
+    for it in 0..opt.repair_iterations {
+        let hits = signed_hits(body, &x, &mut hints);
+        if it == 0 {
+            report.inside_before = hits.iter().filter(|h| h.distance < 0.0).count();
+            report.within_clearance_before = hits.iter().filter(|h| h.distance < opt.clearance - tol).count();
+        }
+        let mut pushed = 0;
+        for (xi, h) in x.iter_mut().zip(&hits) {
+            if h.distance < opt.clearance - tol {
+                *xi = h.hit.point + h.normal * opt.clearance;
+                pushed += 1;
+            }
+        }
+        report.iterations = it + 1;
+        if pushed == 0 {
+            break;
+        }
+        let last = it + 1 == opt.repair_iterations;
+        if !last {
+            smooth_displacement(&mut x, x0, adjacency, 2);
+            position_adjust(&mut x, springs, &weight, &pa);
+        }
+    }
+    let hits = signed_hits(body, &x, &mut hints);
+    report.inside_after = hits.iter().filter(|h| h.distance < 0.0).count();
+    let moves: Vec<f64> = x.iter().zip(x0).map(|(a, b)| (*a - *b).length()).collect();
+    let moved: Vec<f64> = moves.iter().copied().filter(|&d| d > 1e-5).collect();
+    report.moved = moved.len();
+    report.mean_move = if moved.is_empty() { 0.0 } else { moved.iter().sum::<f64>() / moved.len() as f64 };
+    report.max_move = moves.iter().copied().fold(0.0, f64::max);
+    (x, report)
+}
+
+/// `steps` Jacobi steps of `D ← ½ D + ½ mean(D of neighbours)` on `D = x − x0`.
+fn smooth_displacement(x: &mut [DVec3], x0: &[DVec3], adjacency: &(Vec<u32>, Vec<u32>), steps: usize) {
+    let (off, nb) = adjacency;
+    let mut d: Vec<DVec3> = x.iter().zip(x0).map(|(a, b)| *a - *b).collect();
+    for _ in 0..steps {
+        let next: Vec<DVec3> = (0..d.len())
+            .map(|i| {
+                let r = &nb[off[i] as usize..off[i + 1] as usize];
+                if r.is_empty() {
+                    return d[i];
+                }
+                let mean = r.iter().map(|&j| d[j as usize]).sum::<DVec3>() / r.len() as f64;
+                d[i] * 0.5 + mean * 0.5
+            })
+            .collect();
+        d = next;
+    }
+    for ((xi, x0i), di) in x.iter_mut().zip(x0).zip(d) {
+        *xi = *x0i + di;
+    }
+}

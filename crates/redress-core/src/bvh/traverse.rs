@@ -1,0 +1,182 @@
+//! Queries: the closest point on the mesh to a point, and every crossing of a segment.
+
+use super::Bvh;
+use crate::mesh::TriMesh;
+use crate::point_triangle::{closest_point_on_triangle, Feature};
+use glam::DVec3;
+
+/// The closest point on a mesh to a query point.
+#[derive(Debug, Clone, Copy)]
+pub struct ClosestHit {
+    /// Triangle index.
+    pub tri: u32,
+    /// Barycentric coordinates in that triangle.
+    pub bary: [f64; 3],
+    /// The point, metres.
+    pub point: DVec3,
+    /// Squared distance to it, m².
+    pub sq_dist: f64,
+    /// The triangle feature it lies on.
+    pub feature: Feature,
+}
+
+impl Bvh {
+    /// Closest point on `mesh` to `p`. `hint` is a triangle likely to be close (the previous
+    /// answer, say): it only sets the first upper bound, the answer is exact regardless.
+    pub fn closest_point(&self, mesh: &TriMesh, p: DVec3, hint: Option<u32>) -> ClosestHit {
+        let mut best = ClosestHit {
+            tri: u32::MAX,
+            bary: [1.0, 0.0, 0.0],
+            point: DVec3::splat(f64::INFINITY),
+            sq_dist: f64::INFINITY,
+            feature: Feature::Face,
+        };
+        let test = |t: u32, best: &mut ClosestHit| {
+            let [a, b, c] = mesh.corners(t as usize);
+            let (q, w, f) = closest_point_on_triangle(p, a, b, c);
+            let d = (q - p).length_squared();
+            if d < best.sq_dist || (d == best.sq_dist && t < best.tri) {
+                *best = ClosestHit { tri: t, bary: w, point: q, sq_dist: d, feature: f };
+            }
+        };
+        if let Some(h) = hint {
+            if (h as usize) < mesh.faces.len() {
+                test(h, &mut best);
+            }
+        }
+        let mut stack: [u32; 64] = [0; 64];
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let i = stack[sp] as usize;
+            let node = &self.nodes[i];
+            if node.bounds.sq_distance(p) > best.sq_dist {
+                continue;
+            }
+            if node.count > 0 {
+                let s = node.start_or_right as usize;
+                for &t in &self.prims[s..s + node.count as usize] {
+                    test(t, &mut best);
+                }
+            } else {
+                let (l, r) = (i + 1, node.start_or_right as usize);
+                let dl = self.nodes[l].bounds.sq_distance(p);
+                let dr = self.nodes[r].bounds.sq_distance(p);
+                // Push the far child first so the near one is searched first.
+                let (near, far, dfar) = if dl <= dr { (l, r, dr) } else { (r, l, dl) };
+                if dfar <= best.sq_dist && sp < 63 {
+                    stack[sp] = far as u32;
+                    sp += 1;
+                }
+                if sp < 64 {
+                    stack[sp] = near as u32;
+                    sp += 1;
+                }
+            }
+        }
+        best
+    }
+
+    /// Every parameter `s` in `[0, 1]` at which segment `a → b` crosses a triangle of
+    /// `mesh` (Möller–Trumbore), unsorted.
+    pub fn segment_hits(&self, mesh: &TriMesh, a: DVec3, b: DVec3, out: &mut Vec<f64>) {
+        out.clear();
+        let d = b - a;
+        let inv = DVec3::ONE / d;
+        let mut stack: [u32; 64] = [0; 64];
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let i = stack[sp];
+            let node = &self.nodes[i as usize];
+            if !slab(&node.bounds, a, inv) {
+                continue;
+            }
+            if node.count > 0 {
+                let s = node.start_or_right as usize;
+                for &t in &self.prims[s..s + node.count as usize] {
+                    let [p0, p1, p2] = mesh.corners(t as usize);
+                    if let Some(s) = segment_triangle(a, d, p0, p1, p2) {
+                        out.push(s);
+                    }
+                }
+            } else if sp < 63 {
+                stack[sp] = i + 1;
+                stack[sp + 1] = node.start_or_right;
+                sp += 2;
+            }
+        }
+    }
+}
+
+/// Segment `a + s·d, s ∈ [0, 1]` against a box (slab test).
+#[inline]
+fn slab(b: &super::Aabb, a: DVec3, inv: DVec3) -> bool {
+    let t1 = (b.min - a) * inv;
+    let t2 = (b.max - a) * inv;
+    let tmin = t1.min(t2);
+    let tmax = t1.max(t2);
+    let lo = tmin.x.max(tmin.y).max(tmin.z).max(0.0);
+    let hi = tmax.x.min(tmax.y).min(tmax.z).min(1.0);
+    // NaN (a zero direction component exactly on a slab face) keeps the box: conservative.
+    !(lo > hi)
+}
+
+/// Möller–Trumbore: the parameter `s ∈ [0, 1]` where `a + s·d` crosses triangle `(p0, p1, p2)`.
+#[inline]
+pub fn segment_triangle(a: DVec3, d: DVec3, p0: DVec3, p1: DVec3, p2: DVec3) -> Option<f64> {
+    let e1 = p1 - p0;
+    let e2 = p2 - p0;
+    let h = d.cross(e2);
+    let det = e1.dot(h);
+    if det.abs() < 1e-300 {
+        return None;
+    }
+    let f = 1.0 / det;
+    let s = a - p0;
+    let u = f * s.dot(h);
+    if !(0.0..=1.0).contains(&u) {
+        return None;
+    }
+    let q = s.cross(e1);
+    let v = f * d.dot(q);
+    if v < 0.0 || u + v > 1.0 {
+        return None;
+    }
+    let t = f * e2.dot(q);
+    (0.0..=1.0).contains(&t).then_some(t)
+}
+
+impl Bvh {
+    /// The mesh vertex nearest to `p` (the paper's nearest-vertex rule):
+    /// `(vertex index, a triangle using it, squared distance)`.
+    pub fn closest_vertex(&self, mesh: &TriMesh, p: DVec3) -> (u32, u32, f64) {
+        let mut best = (u32::MAX, u32::MAX, f64::INFINITY);
+        let mut stack: [u32; 64] = [0; 64];
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let i = stack[sp] as usize;
+            let node = &self.nodes[i];
+            if node.bounds.sq_distance(p) > best.2 {
+                continue;
+            }
+            if node.count > 0 {
+                let s = node.start_or_right as usize;
+                for &t in &self.prims[s..s + node.count as usize] {
+                    for &v in &mesh.faces[t as usize] {
+                        let d = (mesh.positions[v as usize] - p).length_squared();
+                        if d < best.2 || (d == best.2 && v < best.0) {
+                            best = (v, t, d);
+                        }
+                    }
+                }
+            } else if sp < 63 {
+                stack[sp] = node.start_or_right;
+                stack[sp + 1] = (i + 1) as u32;
+                sp += 2;
+            }
+        }
+        best
+    }
+}

@@ -1,0 +1,351 @@
+//! The drape: a mass-spring garment integrated by backward Euler (Baraff & Witkin 1998),
+//! one linearised step per time step solved by [`crate::pcg`], with the paper's strain
+//! control by initial-velocity adjustment folded into the collision response.
+
+use crate::error::{Error, Result};
+use crate::mesh::edge_triangles;
+use crate::pcg::{pcg, BlockMatrix};
+use crate::position_adjust::Springs;
+use crate::surface::Surface;
+use glam::{DMat3, DVec3};
+use rayon::prelude::*;
+
+/// Fabric and integrator options.
+#[derive(Debug, Clone, Copy)]
+pub struct DrapeOptions {
+    /// Time steps (0 = no drape).
+    pub steps: usize,
+    /// Step length, seconds.
+    pub dt: f64,
+    /// Fabric areal density, kg/m².
+    pub density: f64,
+    /// Stretch spring stiffness (edges), N/m.
+    pub stretch_stiffness: f64,
+    /// Shear spring stiffness (across quad diagonals), N/m.
+    pub shear_stiffness: f64,
+    /// Bending spring stiffness (across other interior edges), N/m.
+    pub bend_stiffness: f64,
+    /// Spring damping as a fraction of stiffness, seconds.
+    pub damping: f64,
+    /// Gravity, m/s² (+Y up).
+    pub gravity: [f64; 3],
+    /// Share of tangential velocity removed at contact, in [0, 1].
+    pub friction: f64,
+    /// Most CG iterations per step.
+    pub cg_iterations: usize,
+    /// CG relative residual target.
+    pub cg_tolerance: f64,
+    /// Gauss–Seidel passes of strain control per step.
+    pub strain_passes: usize,
+}
+
+impl Default for DrapeOptions {
+    fn default() -> Self {
+        Self::woven()
+    }
+}
+
+impl DrapeOptions {
+    /// Woven fabric (cotton shirting): stiff in stretch.
+    pub fn woven() -> Self {
+        Self {
+            steps: 5,
+            dt: 1.0 / 60.0,
+            density: 0.15,
+            stretch_stiffness: 400.0,
+            shear_stiffness: 40.0,
+            bend_stiffness: 2.0,
+            damping: 0.02,
+            gravity: [0.0, -9.81, 0.0],
+            friction: 0.3,
+            cg_iterations: 40,
+            cg_tolerance: 1e-4,
+            strain_passes: 20,
+        }
+    }
+
+    /// Stretchy knit sportswear: a quarter of the stiffness.
+    pub fn stretchy() -> Self {
+        Self { stretch_stiffness: 100.0, shear_stiffness: 10.0, bend_stiffness: 0.5, density: 0.2, ..Self::woven() }
+    }
+
+    /// Check ranges.
+    pub fn check(&self) -> Result<()> {
+        let positive = [
+            ("dt", self.dt),
+            ("density", self.density),
+            ("stretch_stiffness", self.stretch_stiffness),
+        ];
+        for (name, v) in positive {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(Error::InvalidOption(format!("drape {name} must be positive, got {v}")));
+            }
+        }
+        let nonneg = [("shear_stiffness", self.shear_stiffness), ("bend_stiffness", self.bend_stiffness), ("damping", self.damping)];
+        for (name, v) in nonneg {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(Error::InvalidOption(format!("drape {name} must be >= 0, got {v}")));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.friction) {
+            return Err(Error::InvalidOption(format!("friction must be in [0, 1], got {}", self.friction)));
+        }
+        if self.gravity.iter().any(|g| !g.is_finite()) {
+            return Err(Error::InvalidOption("gravity must be finite".into()));
+        }
+        Ok(())
+    }
+}
+
+/// A spring of the drape model.
+#[derive(Debug, Clone, Copy)]
+pub struct Spring {
+    /// End points.
+    pub ends: [u32; 2],
+    /// Rest length, metres.
+    pub rest: f64,
+    /// 0 stretch, 1 shear, 2 bend.
+    pub kind: u8,
+    /// Slots of blocks (i, j) and (j, i) in the system matrix.
+    slots: [usize; 2],
+}
+
+/// The garment as a mass-spring system: built once per binding.
+#[derive(Debug, Clone)]
+pub struct DrapeModel {
+    /// All springs; the first `n_stretch` are the mesh edges.
+    pub springs: Vec<Spring>,
+    /// Number of stretch springs.
+    pub n_stretch: usize,
+    /// Vertex areas `(n,)` (a third of each incident triangle), m².
+    pub area: Vec<f64>,
+    /// Stretch springs for strain control.
+    pub edges: Springs,
+    matrix: BlockMatrix,
+}
+
+impl DrapeModel {
+    /// Build from the rest garment `(n, 3)`, its faces and its edge springs.
+    pub fn new(rest: &[DVec3], faces: &[[u32; 3]], edges: &Springs) -> Self {
+        let n = rest.len();
+        let mut area = vec![0.0; n];
+        for f in faces {
+            let [a, b, c] = f.map(|i| rest[i as usize]);
+            let s = (b - a).cross(c - a).length() / 6.0;
+            for &i in f {
+                area[i as usize] += s;
+            }
+        }
+        let mut ends: Vec<([u32; 2], f64, u8)> = edges.edges.iter().zip(&edges.rest).map(|(e, &l)| (*e, l, 0)).collect();
+        // Cross springs between the two vertices opposite each interior edge: shear when the
+        // edge is the diagonal of a quad (longest edge of both triangles), else bending.
+        for (e, tris) in edges.edges.iter().zip(edge_triangles(faces, &edges.edges)) {
+            if tris.len() != 2 {
+                continue;
+            }
+            let (o1, o2) = (tris[0].1, tris[1].1);
+            if o1 == o2 {
+                continue;
+            }
+            let l = (rest[o2 as usize] - rest[o1 as usize]).length();
+            if l <= 0.0 {
+                continue;
+            }
+            let le = (rest[e[1] as usize] - rest[e[0] as usize]).length();
+            let longest = |o: u32| {
+                let (a, b) = ((rest[o as usize] - rest[e[0] as usize]).length(), (rest[o as usize] - rest[e[1] as usize]).length());
+                le >= a && le >= b
+            };
+            let kind = if longest(o1) && longest(o2) { 1 } else { 2 };
+            ends.push(([o1.min(o2), o1.max(o2)], l, kind));
+        }
+        let pairs: Vec<[u32; 2]> = ends.iter().map(|(e, _, _)| *e).collect();
+        let matrix = BlockMatrix::with_pattern(n, &pairs);
+        let springs = ends
+            .into_iter()
+            .map(|(e, l, kind)| {
+                let slots = [matrix.slot(e[0], e[1]).unwrap_or(0), matrix.slot(e[1], e[0]).unwrap_or(0)];
+                Spring { ends: e, rest: l, kind, slots }
+            })
+            .collect();
+        Self { springs, n_stretch: edges.edges.len(), area, edges: edges.clone(), matrix }
+    }
+}
+
+/// What the drape did.
+#[derive(Debug, Clone, Default)]
+pub struct DrapeReport {
+    /// Steps made.
+    pub steps: usize,
+    /// CG iterations per step.
+    pub cg_iterations: Vec<usize>,
+    /// CG final relative residual per step.
+    pub cg_residuals: Vec<f64>,
+    /// Collision responses (vertex contacts) per step.
+    pub contacts: Vec<usize>,
+    /// Milliseconds per step.
+    pub step_ms: Vec<f64>,
+}
+
+/// Drape `x` `(n, 3)` with velocities `v` `(n, 3)` against `body` for `opt.steps` steps.
+/// Pinned vertices stay. Strain control keeps every edge within `threshold` of its rest
+/// length in the predicted positions; the collision response keeps every vertex
+/// `clearance` outside the body.
+#[allow(clippy::too_many_arguments)]
+pub fn drape(
+    model: &mut DrapeModel,
+    body: &Surface,
+    x: &mut [DVec3],
+    v: &mut [DVec3],
+    hints: &mut [u32],
+    pinned: &[bool],
+    clearance: f64,
+    threshold: f64,
+    opt: &DrapeOptions,
+) -> DrapeReport {
+    let n = x.len();
+    let h = opt.dt;
+    let g = DVec3::from_array(opt.gravity);
+    let mass: Vec<f64> = model.area.iter().map(|a| (a * opt.density).max(1e-9)).collect();
+    let free: Vec<bool> = pinned.iter().map(|p| !p).collect();
+    let mut report = DrapeReport::default();
+    let mut f = vec![DVec3::ZERO; n];
+    let mut rhs = vec![DVec3::ZERO; n];
+    let mut dv = vec![DVec3::ZERO; n];
+    for _ in 0..opt.steps {
+        let t0 = std::time::Instant::now();
+        assemble(model, x, v, &mass, g, h, opt, &mut f, &mut rhs);
+        dv.iter_mut().for_each(|d| *d = DVec3::ZERO);
+        let cg = pcg(&model.matrix, &rhs, &mut dv, &free, opt.cg_iterations, opt.cg_tolerance);
+        for i in 0..n {
+            v[i] = if pinned[i] { DVec3::ZERO } else { v[i] + dv[i] };
+        }
+        let contacts = respond(model, body, x, v, hints, pinned, clearance, threshold, h, opt);
+        report.steps += 1;
+        report.cg_iterations.push(cg.iterations);
+        report.cg_residuals.push(cg.relative_residual);
+        report.contacts.push(contacts);
+        report.step_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    report
+}
+
+/// Forces, Jacobians and the backward-Euler system `(M − h ∂f/∂v − h² ∂f/∂x) Δv = h (f + h ∂f/∂x v)`.
+#[allow(clippy::too_many_arguments)]
+fn assemble(
+    model: &mut DrapeModel,
+    x: &[DVec3],
+    v: &[DVec3],
+    mass: &[f64],
+    g: DVec3,
+    h: f64,
+    opt: &DrapeOptions,
+    f: &mut [DVec3],
+    rhs: &mut [DVec3],
+) {
+    let a = &mut model.matrix;
+    a.clear();
+    for (i, fi) in f.iter_mut().enumerate() {
+        *fi = g * mass[i];
+        a.diag[i] = DMat3::from_diagonal(DVec3::splat(mass[i]));
+    }
+    // Kx v accumulated into rhs as h² K v; start from zero.
+    rhs.iter_mut().for_each(|r| *r = DVec3::ZERO);
+    for s in &model.springs {
+        let k = match s.kind {
+            0 => opt.stretch_stiffness,
+            1 => opt.shear_stiffness,
+            _ => opt.bend_stiffness,
+        };
+        if k == 0.0 {
+            continue;
+        }
+        let kd = k * opt.damping;
+        let (i, j) = (s.ends[0] as usize, s.ends[1] as usize);
+        let d = x[j] - x[i];
+        let l = d.length();
+        if l < 1e-12 {
+            continue;
+        }
+        let u = d / l;
+        let uu = DMat3::from_cols(u * u.x, u * u.y, u * u.z);
+        // Drop the transverse term under compression: it would make the matrix indefinite.
+        let transverse = (1.0 - s.rest / l).max(0.0);
+        let ks = (uu + (DMat3::IDENTITY - uu) * transverse) * k;
+        let dvel = v[j] - v[i];
+        let fs = u * (k * (l - s.rest) + kd * u.dot(dvel));
+        f[i] += fs;
+        f[j] -= fs;
+        let kv = ks * dvel * (h * h);
+        rhs[i] += kv;
+        rhs[j] -= kv;
+        let block = ks * (h * h) + uu * (kd * h);
+        a.diag[i] += block;
+        a.diag[j] += block;
+        a.vals[s.slots[0]] -= block;
+        a.vals[s.slots[1]] -= block;
+    }
+    for (r, fi) in rhs.iter_mut().zip(f.iter()) {
+        *r = (*fi * h) + *r;
+    }
+}
+
+/// Strain control by initial-velocity adjustment, folded into the collision response:
+/// predict `p = x + h v`, hold every edge of `p` within the threshold (Gauss–Seidel),
+/// push every predicted vertex out of the body, then set `v = (p − x) / h` with friction
+/// on the tangential part at contacts, and advance `x = p`.
+#[allow(clippy::too_many_arguments)]
+fn respond(
+    model: &DrapeModel,
+    body: &Surface,
+    x: &mut [DVec3],
+    v: &mut [DVec3],
+    hints: &mut [u32],
+    pinned: &[bool],
+    clearance: f64,
+    threshold: f64,
+    h: f64,
+    opt: &DrapeOptions,
+) -> usize {
+    let n = x.len();
+    let mut p: Vec<DVec3> = (0..n).map(|i| x[i] + v[i] * h).collect();
+    let weight: Vec<f64> = pinned.iter().map(|&q| if q { 0.0 } else { 1.0 }).collect();
+    let pa = crate::position_adjust::AdjustOptions { threshold, max_passes: opt.strain_passes, omega: 1.0, tolerance: 1e-4 };
+    let mut normal = vec![None; n];
+    let mut contacts = 0;
+    for _ in 0..2 {
+        crate::position_adjust::position_adjust(&mut p, &model.edges, &weight, &pa);
+        let hits: Vec<_> = p.par_iter().zip(hints.par_iter()).map(|(&q, &t)| body.signed_closest(q, Some(t))).collect();
+        for i in 0..n {
+            hints[i] = hits[i].hit.tri;
+            if pinned[i] {
+                continue;
+            }
+            let hit = &hits[i];
+            if hit.distance < clearance {
+                p[i] = hit.hit.point + hit.normal * clearance;
+                if normal[i].is_none() {
+                    contacts += 1;
+                }
+                normal[i] = Some(hit.normal);
+            }
+        }
+    }
+    for i in 0..n {
+        if pinned[i] {
+            v[i] = DVec3::ZERO;
+            continue;
+        }
+        let mut vel = (p[i] - x[i]) / h;
+        if let Some(nrm) = normal[i] {
+            let vn = nrm * vel.dot(nrm);
+            vel = vn + (vel - vn) * (1.0 - opt.friction);
+            if vel.dot(nrm) < 0.0 {
+                vel -= nrm * vel.dot(nrm);
+            }
+        }
+        v[i] = vel;
+        x[i] = p[i];
+    }
+    contacts
+}

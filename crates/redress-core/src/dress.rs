@@ -1,0 +1,233 @@
+//! Dress: conform the bound garment to a posed body, then alternate position adjustment
+//! and penetration recovery until both hold, then (optionally) drape.
+
+use crate::bind::Binding;
+use crate::conform::{conform, pin_point, RotationRule};
+use crate::drape::{drape, DrapeModel, DrapeOptions, DrapeReport};
+use crate::error::{Error, Result};
+use crate::position_adjust::{position_adjust, AdjustOptions};
+use crate::recover::{recover_edges, recover_vertices, signed_hits};
+use crate::stretch::{percentile, stretch};
+use crate::surface::Surface;
+use glam::DVec3;
+use std::time::Instant;
+
+/// Options of [`Binding::dress`].
+#[derive(Debug, Clone)]
+pub struct DressOptions {
+    /// How rest offsets are turned into the pose.
+    pub rotation: RotationRule,
+    /// Distance kept outside the body, metres.
+    pub clearance: f64,
+    /// Spring threshold of position adjustment (0.01 = ±1%).
+    pub threshold: f64,
+    /// Most position-adjustment passes per round.
+    pub adjust_passes: usize,
+    /// Over-relaxation of position adjustment.
+    pub omega: f64,
+    /// Most adjustment/recovery rounds.
+    pub rounds: usize,
+    /// Also keep edges (not only vertices) out of the body.
+    pub edge_recovery: bool,
+    /// The drape (0 steps = off).
+    pub drape: DrapeOptions,
+}
+
+impl Default for DressOptions {
+    fn default() -> Self {
+        Self {
+            rotation: RotationRule::Frame,
+            clearance: 0.002,
+            threshold: 0.01,
+            adjust_passes: 100,
+            omega: 1.5,
+            rounds: 8,
+            edge_recovery: true,
+            drape: DrapeOptions::default(),
+        }
+    }
+}
+
+/// Quality figures of one dressed pose.
+#[derive(Debug, Clone, Default)]
+pub struct DressReport {
+    /// Vertices inside the posed body (pseudo-normal sign), pinched ones excluded.
+    pub inside: usize,
+    /// Vertices pinched between overlapping body parts.
+    pub pinched: usize,
+    /// 99th percentile of edge stretch `max(l / l0 − 1, 0)`.
+    pub stretch_p99: f64,
+    /// Largest edge stretch.
+    pub stretch_max: f64,
+    /// Largest strain beyond the threshold band after position adjustment.
+    pub adjust_residual: f64,
+    /// Position-adjustment passes, all rounds together.
+    pub adjust_passes: usize,
+    /// Adjustment/recovery rounds made.
+    pub rounds: usize,
+    /// Vertex moves made by recovery, all rounds together.
+    pub recovered_vertices: usize,
+    /// Edge pushes made by recovery, all rounds together.
+    pub recovered_edges: usize,
+    /// Smallest signed distance of a non-pinched vertex to the body, metres.
+    pub min_distance: f64,
+    /// The drape's own figures.
+    pub drape: DrapeReport,
+}
+
+/// A dressed pose.
+#[derive(Debug, Clone)]
+pub struct DressOutput {
+    /// Garment vertices `(n, 3)`, metres, in the garment's order.
+    pub vertices: Vec<DVec3>,
+    /// Garment vertex velocities after the drape `(n, 3)`, m/s (zeros without drape).
+    pub velocities: Vec<DVec3>,
+    /// Pinched vertices `(n,)`.
+    pub pinched: Vec<bool>,
+    /// Milliseconds per stage: conform, position_adjust, recovery, drape, total.
+    pub timings_ms: Vec<(&'static str, f64)>,
+    /// Quality figures.
+    pub report: DressReport,
+}
+
+/// Reusable per-pose scratch: the posed body surface and closest-triangle hints.
+/// Build once per binding ([`Binding::state`]) and pass to every [`Binding::dress`].
+#[derive(Debug, Clone)]
+pub struct DressState {
+    /// The body in the current pose.
+    pub body: Surface,
+    /// Per garment vertex, the body triangle last found closest.
+    pub hints: Vec<u32>,
+    /// The drape model (springs, masses), built on first use.
+    pub drape: Option<DrapeModel>,
+}
+
+/// A warm start for sequences: the previous frame's result.
+#[derive(Debug, Clone, Copy)]
+pub struct WarmStart<'a> {
+    /// Previous frame's dressed vertices `(n, 3)`.
+    pub vertices: &'a [DVec3],
+    /// Previous frame's conformed vertices `(n, 3)` (before any correction).
+    pub conformed: &'a [DVec3],
+    /// Previous frame's velocities `(n, 3)`.
+    pub velocities: &'a [DVec3],
+}
+
+impl Binding {
+    /// Fresh scratch for dressing this binding.
+    pub fn state(&self) -> DressState {
+        DressState { body: self.body.clone(), hints: self.anchors.iter().map(|a| a.tri).collect(), drape: None }
+    }
+
+    /// Dress the posed body `posed` `(nb, 3)` (same topology as the rest body).
+    pub fn dress(&self, posed: &[DVec3], opt: &DressOptions, state: &mut DressState) -> Result<DressOutput> {
+        self.dress_warm(posed, opt, state, None).map(|(out, _)| out)
+    }
+
+    /// [`Binding::dress`] with an optional warm start; also returns the conformed positions.
+    pub fn dress_warm(
+        &self,
+        posed: &[DVec3],
+        opt: &DressOptions,
+        state: &mut DressState,
+        warm: Option<WarmStart<'_>>,
+    ) -> Result<(DressOutput, Vec<DVec3>)> {
+        check_options(opt)?;
+        let t_total = Instant::now();
+        state.body.set_positions(posed, "posed body")?;
+        let body = &state.body;
+        let n = self.len();
+
+        let t = Instant::now();
+        let conformed = conform(body, &self.anchors, opt.rotation);
+        let mut x = match warm {
+            // Carry the previous frame's correction over the conformed pose.
+            Some(w) if w.vertices.len() == n && w.conformed.len() == n => {
+                conformed.iter().zip(w.vertices.iter().zip(w.conformed)).map(|(c, (v, pc))| *c + (*v - *pc)).collect()
+            }
+            _ => conformed.clone(),
+        };
+        let t_conform = ms(t);
+
+        let mut pinned = vec![false; n];
+        let pin = |i: usize| pin_point(body, &self.anchors[i], opt.rotation, opt.clearance);
+        let pa = AdjustOptions { threshold: opt.threshold, max_passes: opt.adjust_passes, omega: opt.omega, tolerance: 1e-4 };
+        let mut report = DressReport::default();
+        let (mut t_pa, mut t_rec) = (0.0, 0.0);
+        let hints = &mut state.hints;
+        for round in 0..opt.rounds {
+            let t = Instant::now();
+            let weight: Vec<f64> = pinned.iter().map(|&p| if p { 0.0 } else { 1.0 }).collect();
+            let r = position_adjust(&mut x, &self.springs, &weight, &pa);
+            report.adjust_passes += r.passes;
+            report.adjust_residual = r.residual;
+            t_pa += ms(t);
+
+            let t = Instant::now();
+            let c = recover_vertices(body, &mut x, hints, &mut pinned, opt.clearance, &pin);
+            let mut edges = 0;
+            if opt.edge_recovery {
+                let d: Vec<f64> = signed_hits(body, &x, hints).iter().map(|h| h.distance).collect();
+                edges = recover_edges(body, &mut x, &self.springs.edges, &d, &pinned, opt.clearance);
+            }
+            t_rec += ms(t);
+            report.recovered_vertices += c.vertices;
+            report.recovered_edges += edges;
+            report.rounds = round + 1;
+            if c.vertices == 0 && c.pinched == 0 && edges == 0 && r.violations == 0 {
+                break;
+            }
+        }
+        // Edge pushes move end points: a last vertex pass guarantees the vertices.
+        let t = Instant::now();
+        let c = recover_vertices(body, &mut x, hints, &mut pinned, opt.clearance, &pin);
+        report.recovered_vertices += c.vertices;
+        t_rec += ms(t);
+
+        let t = Instant::now();
+        let mut velocities = match warm {
+            Some(w) if w.velocities.len() == n => w.velocities.to_vec(),
+            _ => vec![DVec3::ZERO; n],
+        };
+        if opt.drape.steps > 0 {
+            let model = state.drape.get_or_insert_with(|| DrapeModel::new(&self.rest, &self.faces, &self.springs));
+            report.drape = drape(model, body, &mut x, &mut velocities, hints, &pinned, opt.clearance, opt.threshold, &opt.drape);
+        }
+        let t_drape = ms(t);
+
+        let hits = signed_hits(body, &x, hints);
+        report.pinched = pinned.iter().filter(|&&p| p).count();
+        report.inside = hits.iter().zip(&pinned).filter(|(h, &p)| !p && h.distance < 0.0).count();
+        report.min_distance =
+            hits.iter().zip(&pinned).filter(|(_, &p)| !p).map(|(h, _)| h.distance).fold(f64::INFINITY, f64::min);
+        let s = stretch(&x, &self.springs);
+        report.stretch_p99 = percentile(&s, 99.0);
+        report.stretch_max = s.iter().copied().fold(0.0, f64::max);
+        let timings_ms = vec![
+            ("conform", t_conform),
+            ("position_adjust", t_pa),
+            ("recovery", t_rec),
+            ("drape", t_drape),
+            ("total", ms(t_total)),
+        ];
+        Ok((DressOutput { vertices: x, velocities, pinched: pinned, timings_ms, report }, conformed))
+    }
+}
+
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+fn check_options(o: &DressOptions) -> Result<()> {
+    let bad = |m: String| Err(Error::InvalidOption(m));
+    if !(o.clearance >= 0.0 && o.clearance < 0.1) {
+        return bad(format!("clearance must be in [0, 0.1) metres, got {}", o.clearance));
+    }
+    if !(o.threshold > 0.0 && o.threshold < 1.0) {
+        return bad(format!("threshold must be in (0, 1), got {}", o.threshold));
+    }
+    if !(1.0..2.0).contains(&o.omega) {
+        return bad(format!("omega must be in [1, 2), got {}", o.omega));
+    }
+    o.drape.check()
+}

@@ -1,0 +1,33 @@
+//! redress-core: dress a garment fitted on a body at rest onto the same body in another pose.
+//!
+//! The pipeline follows Zhong, "Fast Virtual Garment Dressing on Posed Human Model" (2008):
+//! [`bind`] (rest repair + distance map) → [`conform`] → [`position_adjust`] ⇄
+//! [`recover`] → [`drape`]. Every length is in metres; arrays of points are `(n, 3)`
+//! as `Vec<DVec3>`; triangles are `(m, 3)` 0-based vertex indices, counter-clockwise seen
+//! from outside.
+#![warn(missing_docs)]
+
+pub mod bind;
+pub mod bvh;
+pub mod conform;
+pub mod dress;
+pub mod drape;
+pub mod error;
+pub mod mesh;
+pub mod pcg;
+pub mod point_triangle;
+pub mod position_adjust;
+pub mod pseudo_normals;
+pub mod recover;
+pub mod rotation;
+pub mod stretch;
+pub mod surface;
+pub mod winding_number;
+
+pub use bind::{AnchorRule, BindOptions, Binding};
+pub use conform::RotationRule;
+pub use dress::{DressOptions, DressOutput, DressReport, DressState, WarmStart};
+pub use drape::DrapeOptions;
+pub use error::{Error, Result};
+pub use glam::DVec3;
+pub use mesh::TriMesh;

@@ -1,0 +1,156 @@
+//! Provot (1995) position adjustment: every garment edge is a spring that may not leave
+//! `[1 − threshold, 1 + threshold]` times its rest length.
+//!
+//! The paper's 2–3 Jacobi-style passes leave real garments far outside the band, so this
+//! runs Gauss–Seidel passes (each correction sees the previous ones) with over-relaxation,
+//! until no spring is beyond the band by more than `tolerance` or `max_passes` is reached.
+//! Pinned vertices (weight 0) do not move; their neighbours take the whole correction.
+
+use glam::DVec3;
+
+/// Springs: vertex pairs with rest lengths.
+#[derive(Debug, Clone)]
+pub struct Springs {
+    /// End points `(e, 2)`.
+    pub edges: Vec<[u32; 2]>,
+    /// Rest lengths `(e,)`, metres.
+    pub rest: Vec<f64>,
+}
+
+/// Options of [`position_adjust`].
+#[derive(Debug, Clone, Copy)]
+pub struct AdjustOptions {
+    /// Allowed relative length change (0.01 = ±1%).
+    pub threshold: f64,
+    /// Most passes over all springs.
+    pub max_passes: usize,
+    /// Over-relaxation factor in `[1, 2)`: a correction overshoots into the band.
+    pub omega: f64,
+    /// Relative strain beyond the band still accepted as converged.
+    pub tolerance: f64,
+}
+
+impl Default for AdjustOptions {
+    fn default() -> Self {
+        Self { threshold: 0.01, max_passes: 200, omega: 1.5, tolerance: 1e-4 }
+    }
+}
+
+/// What a run of [`position_adjust`] did.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct AdjustReport {
+    /// Passes made.
+    pub passes: usize,
+    /// Largest relative strain beyond the band after the last pass (0 = all within).
+    pub residual: f64,
+    /// Springs still beyond the band by more than the tolerance.
+    pub violations: usize,
+}
+
+/// Adjust `x` `(n, 3)` in place. `weight` `(n,)` is each vertex's share of a correction
+/// (inverse mass; 0 = pinned).
+pub fn position_adjust(
+    x: &mut [DVec3],
+    springs: &Springs,
+    weight: &[f64],
+    opt: &AdjustOptions,
+) -> AdjustReport {
+    let mut report = AdjustReport::default();
+    let (lo, hi) = (1.0 - opt.threshold, 1.0 + opt.threshold);
+    for pass in 0..opt.max_passes {
+        let mut worst = 0.0f64;
+        let mut violations = 0;
+        for (e, &l0) in springs.edges.iter().zip(&springs.rest) {
+            let (i, j) = (e[0] as usize, e[1] as usize);
+            let d = x[j] - x[i];
+            let l2 = d.length_squared();
+            let (min2, max2) = (lo * lo * l0 * l0, hi * hi * l0 * l0);
+            if l2 <= max2 && l2 >= min2 {
+                continue;
+            }
+            let (wi, wj) = (weight[i], weight[j]);
+            let wsum = wi + wj;
+            let l = l2.sqrt();
+            let target = if l2 > max2 { hi * l0 } else { lo * l0 };
+            let excess = (l - target).abs() / l0;
+            worst = worst.max(excess);
+            if excess > opt.tolerance {
+                violations += 1;
+            }
+            if wsum <= 0.0 || l <= 0.0 {
+                continue;
+            }
+            // Overshoot into the band, never past its middle.
+            let goal = target + (target - l) * (opt.omega - 1.0).clamp(0.0, 0.99);
+            let goal = if l2 > max2 { goal.max(l0) } else { goal.min(l0) };
+            let corr = d * ((l - goal) / (l * wsum));
+            x[i] += corr * wi;
+            x[j] -= corr * wj;
+        }
+        report = AdjustReport { passes: pass + 1, residual: worst, violations };
+        if violations == 0 {
+            break;
+        }
+    }
+    report.residual = residual(x, springs, opt.threshold);
+    report
+}
+
+/// Largest relative strain beyond `[1 − threshold, 1 + threshold]` over all springs.
+pub fn residual(x: &[DVec3], springs: &Springs, threshold: f64) -> f64 {
+    springs
+        .edges
+        .iter()
+        .zip(&springs.rest)
+        .map(|(e, &l0)| {
+            let l = (x[e[1] as usize] - x[e[0] as usize]).length();
+            ((l / l0 - 1.0).abs() - threshold).max(0.0)
+        })
+        .fold(0.0, f64::max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn strip(n: usize, stretch: f64) -> (Vec<DVec3>, Springs) {
+        // A strip of n quads (two rows of vertices), rest edge length 1, stretched along x.
+        let mut x = Vec::new();
+        for i in 0..=n {
+            x.push(DVec3::new(i as f64 * stretch, 0.0, 0.0));
+            x.push(DVec3::new(i as f64 * stretch, 1.0, 0.0));
+        }
+        let mut edges = Vec::new();
+        let mut rest = Vec::new();
+        for i in 0..n as u32 {
+            let (a, b, c, d) = (2 * i, 2 * i + 1, 2 * i + 2, 2 * i + 3);
+            edges.extend([[a, c], [b, d], [a, b], [a, d]]);
+            rest.extend([1.0, 1.0, 1.0, 2f64.sqrt()]);
+        }
+        edges.push([2 * n as u32, 2 * n as u32 + 1]);
+        rest.push(1.0);
+        (x, Springs { edges, rest })
+    }
+
+    #[test]
+    fn stretched_strip_ends_within_threshold() {
+        let (mut x, springs) = strip(20, 1.3);
+        let w = vec![1.0; x.len()];
+        let r = position_adjust(&mut x, &springs, &w, &AdjustOptions::default());
+        assert!(r.violations == 0, "{r:?}");
+        for (e, &l0) in springs.edges.iter().zip(&springs.rest) {
+            let l = (x[e[1] as usize] - x[e[0] as usize]).length();
+            assert!((l / l0 - 1.0).abs() <= 0.01 + 1e-4, "strain {}", l / l0 - 1.0);
+        }
+    }
+
+    #[test]
+    fn pinned_vertices_do_not_move() {
+        let (mut x, springs) = strip(5, 1.2);
+        let mut w = vec![1.0; x.len()];
+        w[0] = 0.0;
+        let x0 = x[0];
+        position_adjust(&mut x, &springs, &w, &AdjustOptions::default());
+        assert_eq!(x[0], x0);
+    }
+}

@@ -1,0 +1,102 @@
+//! A body surface ready for queries: mesh, hierarchy and pseudo-normals, refitted per pose.
+
+use crate::bvh::traverse::ClosestHit;
+use crate::bvh::Bvh;
+use crate::error::{Error, Result};
+use crate::mesh::{validate_positions, TriMesh};
+use crate::point_triangle::Feature;
+use crate::pseudo_normals::{edge_neighbours, PseudoNormals};
+use glam::DVec3;
+
+/// The closest body point to a query point, with the sign of the side the query is on.
+#[derive(Debug, Clone, Copy)]
+pub struct SignedHit {
+    /// The closest point and where it lies.
+    pub hit: ClosestHit,
+    /// Signed distance, metres: negative inside the body.
+    pub distance: f64,
+    /// The pseudo-normal of the closest feature (outward, unit).
+    pub normal: DVec3,
+}
+
+/// A closed body mesh with everything needed for signed closest-point queries.
+#[derive(Debug, Clone)]
+pub struct Surface {
+    /// The mesh in its current pose.
+    pub mesh: TriMesh,
+    /// Hierarchy over its triangles.
+    pub bvh: Bvh,
+    /// Normals for the current pose.
+    pub normals: PseudoNormals,
+    neighbours: Vec<[u32; 3]>,
+}
+
+impl Surface {
+    /// Build the hierarchy and normals for `mesh`.
+    pub fn new(mesh: TriMesh) -> Self {
+        let neighbours = edge_neighbours(&mesh.faces);
+        let bvh = Bvh::build(&mesh);
+        let normals = PseudoNormals::new(&mesh, &neighbours);
+        Self { mesh, bvh, normals, neighbours }
+    }
+
+    /// Move to a new pose of the same topology: refit the boxes, recompute the normals.
+    pub fn set_positions(&mut self, positions: &[DVec3], what: &str) -> Result<()> {
+        if positions.len() != self.mesh.positions.len() {
+            return Err(Error::Mismatch(format!(
+                "{what} has {} vertices but the rest body has {}",
+                positions.len(),
+                self.mesh.positions.len()
+            )));
+        }
+        validate_positions(positions, what)?;
+        self.mesh.positions.copy_from_slice(positions);
+        self.bvh.refit(&self.mesh);
+        self.normals.update(&self.mesh, &self.neighbours);
+        Ok(())
+    }
+
+    /// Signed closest point to `p`; `hint` is a likely triangle (see [`Bvh::closest_point`]).
+    #[inline]
+    pub fn signed_closest(&self, p: DVec3, hint: Option<u32>) -> SignedHit {
+        let hit = self.bvh.closest_point(&self.mesh, p, hint);
+        let t = hit.tri as usize;
+        let normal = match hit.feature {
+            Feature::Face => self.normals.face[t],
+            Feature::Edge(k) => self.normals.edge[t][k as usize],
+            Feature::Vertex(k) => self.normals.vertex[self.mesh.faces[t][k as usize] as usize],
+        };
+        let d = hit.sq_dist.sqrt();
+        let side = (p - hit.point).dot(normal);
+        SignedHit { hit, distance: if side < 0.0 { -d } else { d }, normal }
+    }
+
+    /// The smooth normal at barycentric `bary` of triangle `tri`: interpolated vertex normals.
+    #[inline]
+    pub fn smooth_normal(&self, tri: u32, bary: [f64; 3]) -> DVec3 {
+        let f = self.mesh.faces[tri as usize];
+        let n = self.normals.vertex[f[0] as usize] * bary[0]
+            + self.normals.vertex[f[1] as usize] * bary[1]
+            + self.normals.vertex[f[2] as usize] * bary[2];
+        n.try_normalize().unwrap_or(self.normals.face[tri as usize])
+    }
+
+    /// The point at barycentric `bary` of triangle `tri`.
+    #[inline]
+    pub fn point_at(&self, tri: u32, bary: [f64; 3]) -> DVec3 {
+        let [a, b, c] = self.mesh.corners(tri as usize);
+        a * bary[0] + b * bary[1] + c * bary[2]
+    }
+
+    /// A unit tangent of triangle `tri` orthogonal to `n`: its first edge projected.
+    #[inline]
+    pub fn tangent(&self, tri: u32, n: DVec3) -> DVec3 {
+        let [a, b, c] = self.mesh.corners(tri as usize);
+        let e = b - a;
+        let t = e - n * n.dot(e);
+        t.try_normalize().unwrap_or_else(|| {
+            let e = c - a;
+            (e - n * n.dot(e)).try_normalize().unwrap_or_else(|| n.any_orthonormal_vector())
+        })
+    }
+}

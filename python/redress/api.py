@@ -1,0 +1,257 @@
+"""The public dressing API: :func:`bind`, :class:`Binding`, :class:`DressResult`, :func:`dress`.
+
+Frames and units: every position is in metres, in the body's own frame (the bundled
+MakeHuman data is +Y up, facing +Z). Arrays of points are ``(n, 3) float64``; faces are
+``(m, 3) int64``, 0-based.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Union
+
+import numpy as np
+
+from . import _core
+from .errors import InvalidMeshError, MeshMismatchError, from_core
+from .io.mesh import MeshData, read_mesh
+
+__all__ = ["MeshLike", "Binding", "DressResult", "bind", "dress", "as_mesh"]
+
+MeshLike = Union[str, os.PathLike, MeshData, "trimesh.Trimesh", tuple]  # noqa: F821
+
+_BIND_KEYS = {"anchor", "clearance", "repair", "repair_iterations", "threshold"}
+
+
+def as_mesh(mesh: Any, what: str = "mesh") -> MeshData:
+    """Turn a path, a :class:`MeshData`, a ``trimesh.Trimesh`` or ``(vertices, faces)``
+    into a :class:`MeshData` with ``vertices (n, 3) float64`` and ``faces (m, 3) int64``."""
+    if isinstance(mesh, MeshData):
+        data = mesh
+    elif isinstance(mesh, (str, os.PathLike)):
+        data = read_mesh(mesh)
+    elif hasattr(mesh, "vertices") and hasattr(mesh, "faces"):
+        data = MeshData(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+    elif isinstance(mesh, (tuple, list)) and len(mesh) == 2:
+        data = MeshData(np.asarray(mesh[0]), np.asarray(mesh[1]))
+    else:
+        raise InvalidMeshError(
+            f"{what} must be a path, a trimesh.Trimesh, a MeshData or (vertices, faces)"
+        )
+    v = np.ascontiguousarray(data.vertices, dtype=np.float64)
+    f = np.asarray(data.faces)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise InvalidMeshError(f"{what} vertices must have shape (n, 3), got {v.shape}")
+    if f.ndim != 2 or f.shape[1] != 3:
+        raise InvalidMeshError(f"{what} faces must have shape (m, 3), got {f.shape}")
+    if f.size and not np.issubdtype(f.dtype, np.integer):
+        raise InvalidMeshError(f"{what} faces must be integers, got {f.dtype}")
+    f = np.ascontiguousarray(f, dtype=np.int64)
+    if data.vertices is v and data.faces is f:
+        return data
+    return MeshData(v, f, data.texcoords, data.face_texcoords, None, data.path)
+
+
+def _points(body: Any, what: str) -> np.ndarray:
+    if isinstance(body, np.ndarray) or (isinstance(body, (list, tuple)) and len(body) != 2):
+        v = np.ascontiguousarray(body, dtype=np.float64)
+    else:
+        v = as_mesh(body, what).vertices
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise InvalidMeshError(f"{what} must have shape (n, 3), got {v.shape}")
+    return v
+
+
+def _call(fn, *args, **kwargs):
+    try:
+        return fn(*args, **kwargs)
+    except _core.CoreError as exc:
+        raise from_core(exc) from None
+
+
+@dataclass
+class DressResult:
+    """One dressed pose.
+
+    Attributes
+    ----------
+    vertices : (n, 3) float64, metres
+        The dressed garment, in the garment's own vertex order.
+    faces : (m, 3) int64
+        The garment's triangles.
+    pinched : (n,) bool
+        Vertices pinched where the posed body overlaps itself (kept outside the part
+        they are bound to, counted apart in ``report``).
+    timings_ms : dict[str, float]
+        Milliseconds per stage (``conform``, ``position_adjust``, ``recovery``, ``drape``)
+        and ``total``, measured in-process.
+    report : dict
+        Quality figures: ``inside`` (vertices inside the posed body, pinched excluded),
+        ``pinched``, ``stretch_p99``, ``stretch_max``, ``adjust_residual`` and more.
+    body_vertices : (nb, 3) float64
+        The posed body the garment was dressed on.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    pinched: np.ndarray
+    timings_ms: dict[str, float]
+    report: dict[str, Any]
+    body_vertices: np.ndarray
+    conformed: np.ndarray = field(repr=False)
+    velocities: np.ndarray = field(repr=False)
+    binding: Binding = field(repr=False)
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the dressed garment (OBJ keeps the garment's UVs and faces)."""
+        from .io.mesh import write_mesh
+
+        write_mesh(path, self.vertices, template=self.binding.garment)
+
+    def maps(self):
+        """Per-vertex fit maps (curvature, strain, signed distance): a ``FitMaps``."""
+        from .quality import fit_maps
+
+        return fit_maps(self)
+
+
+class Binding:
+    """A garment bound to a rest body: built once, dressed onto any pose of that body.
+
+    Use :func:`bind` to make one.
+    """
+
+    def __init__(self, garment: MeshData, body_rest: MeshData, options: dict[str, Any]):
+        unknown = set(options) - _BIND_KEYS
+        if unknown:
+            from .errors import InvalidOptionError
+
+            raise InvalidOptionError(f"unknown bind option(s): {sorted(unknown)}")
+        self.garment = garment
+        self.body_rest = body_rest
+        self.options = dict(options)
+        self._core = _call(
+            _core.Binding, garment.vertices, garment.faces, body_rest.vertices,
+            body_rest.faces, options,
+        )
+
+    @property
+    def faces(self) -> np.ndarray:
+        """Garment triangles ``(m, 3) int64``."""
+        return self.garment.faces
+
+    @property
+    def rest_vertices(self) -> np.ndarray:
+        """The garment as given ``(n, 3)``: the reference for rest lengths and stretch."""
+        return self.garment.vertices
+
+    @property
+    def bound_vertices(self) -> np.ndarray:
+        """The garment after the rest repair ``(n, 3)``, metres."""
+        return self._core.bound_vertices
+
+    @property
+    def edges(self) -> np.ndarray:
+        """Unique garment edges ``(e, 2) int64``."""
+        return self._core.edges
+
+    @property
+    def repair_report(self) -> dict[str, Any]:
+        """How much the rest repair moved the garment (counts, metres)."""
+        return dict(self._core.repair_report)
+
+    @property
+    def anchors(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The distance map: body triangle ``(n,)``, barycentric ``(n, 3)``, local offset
+        ``(n, 3)`` (tangent, bitangent, normal; metres)."""
+        return self._core.anchors
+
+    def _body(self, body_posed: Any) -> np.ndarray:
+        v = _points(body_posed, "posed body")
+        nb = self._core.body_vertex_count
+        if v.shape[0] != nb:
+            raise MeshMismatchError(
+                f"posed body has {v.shape[0]} vertices but the rest body has {nb}"
+            )
+        return v
+
+    def dress(self, body_posed: Any, **options: Any) -> DressResult:
+        """Dress the garment onto ``body_posed`` (a path, mesh or ``(nb, 3)`` positions of
+        the rest body's topology).
+
+        Options: ``rotation`` ('frame' | 'normal'), ``clearance`` (m, default 0.002),
+        ``threshold`` (default 0.01), ``adjust_passes``, ``omega``, ``rounds``,
+        ``edge_recovery``, ``drape_steps`` (default 5; 0 = off), ``fabric``
+        ('woven' | 'stretchy'), drape parameters, ``threads`` (0 = all cores).
+        """
+        return self._dress(self._body(body_posed), options, None)
+
+    def _dress(self, body: np.ndarray, options: dict[str, Any], warm) -> DressResult:
+        out = _call(self._core.dress, body, options, warm)
+        return DressResult(
+            vertices=out["vertices"], faces=self.faces, pinched=out["pinched"],
+            timings_ms=dict(out["timings_ms"]), report=dict(out["report"]),
+            body_vertices=body, conformed=out["conformed"], velocities=out["velocities"],
+            binding=self,
+        )
+
+    def dress_sequence(
+        self, frames: Iterable[np.ndarray] | np.ndarray, **options: Any
+    ) -> Iterator[DressResult]:
+        """Dress frame after frame, each warm-started from the previous result.
+
+        ``frames`` is a ``(f, nb, 3)`` array or any iterable of ``(nb, 3)`` positions.
+        After the first frame the iteration budget is reduced (``sequence_rounds``,
+        ``sequence_adjust_passes``, ``sequence_drape_steps`` override it) and velocities
+        carry over so the drape is continuous. Yields one :class:`DressResult` per frame;
+        memory does not grow with the length of the sequence.
+        """
+        later = dict(options)
+        later["rounds"] = options.pop("sequence_rounds", later.pop("sequence_rounds", 3))
+        later["adjust_passes"] = options.pop(
+            "sequence_adjust_passes", later.pop("sequence_adjust_passes", 40)
+        )
+        later["drape_steps"] = options.pop(
+            "sequence_drape_steps", later.pop("sequence_drape_steps", 3)
+        )
+        prev: DressResult | None = None
+        for k, frame in enumerate(frames):
+            body = self._body(frame)
+            if prev is None:
+                prev = self._dress(body, options, None)
+            else:
+                warm = (prev.vertices, prev.conformed, prev.velocities)
+                prev = self._dress(body, later, warm)
+            prev.report["frame"] = k
+            yield prev
+
+
+def bind(garment: MeshLike, body_rest: MeshLike, **options: Any) -> Binding:
+    """Bind ``garment`` to ``body_rest`` (rest repair + distance map).
+
+    Parameters
+    ----------
+    garment, body_rest
+        A path, a ``trimesh.Trimesh``, a :class:`MeshData` or ``(vertices, faces)``.
+    **options
+        ``anchor`` ('surface' | 'vertex'), ``clearance`` (m, default 0.002), ``repair``
+        (default True), ``repair_iterations``, ``threshold``.
+    """
+    g = as_mesh(garment, "garment")
+    b = as_mesh(body_rest, "rest body")
+    return Binding(g, b, options)
+
+
+def dress(garment: MeshLike, body_rest: MeshLike, body_posed: MeshLike, **options: Any) -> DressResult:
+    """Bind and dress in one call; options are split between :func:`bind` and
+    :meth:`Binding.dress` (``clearance`` and ``threshold`` go to both)."""
+    bind_opts = {k: v for k, v in options.items() if k in _BIND_KEYS}
+    dress_opts = {k: v for k, v in options.items() if k not in _BIND_KEYS - {"clearance", "threshold"}}
+    return bind(garment, body_rest, **bind_opts).dress(body_posed, **dress_opts)
+
+
+def _path_name(p: Any) -> str:
+    return Path(p).stem if isinstance(p, (str, os.PathLike)) else "mesh"

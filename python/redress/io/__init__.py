@@ -1,0 +1,32 @@
+"""File formats: meshes (OBJ/PLY/...), point caches (PC2), glTF binary, frame sequences.
+
+Every writer is atomic (:mod:`redress.io.atomic`): an error never leaves a partial file.
+"""
+
+from .atomic import atomic_dir, atomic_write
+from .frames import FrameSequence, FrameSink, natural_key, open_frame_sink, read_frames
+from .glb import GlbMesh, vertex_normals, write_glb
+from .mesh import MeshData, read_mesh, validate_mesh, write_mesh
+from .pc2 import Pc2Header, Pc2Writer, read_pc2, read_pc2_header, write_pc2
+
+__all__ = [
+    "FrameSequence",
+    "FrameSink",
+    "GlbMesh",
+    "MeshData",
+    "Pc2Header",
+    "Pc2Writer",
+    "atomic_dir",
+    "atomic_write",
+    "natural_key",
+    "open_frame_sink",
+    "read_frames",
+    "read_mesh",
+    "read_pc2",
+    "read_pc2_header",
+    "validate_mesh",
+    "vertex_normals",
+    "write_glb",
+    "write_mesh",
+    "write_pc2",
+]

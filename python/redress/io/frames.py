@@ -1,0 +1,398 @@
+"""Sequences of vertex positions: reading body frames and writing garment frames.
+
+:func:`read_frames` opens posed-body sequences lazily (one frame in memory at a
+time where the format allows); :func:`open_frame_sink` picks a writer for dressed
+garment frames from the output path.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import struct
+import zipfile
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Self
+
+import numpy as np
+
+from ..errors import (
+    InvalidMeshError,
+    InvalidOptionError,
+    MeshFormatError,
+    MeshMismatchError,
+)
+from .atomic import atomic_write
+from .glb import GlbMesh, write_glb
+from .mesh import MESH_SUFFIXES, MeshData, read_mesh, write_mesh
+from .pc2 import Pc2Writer, read_pc2
+
+__all__ = [
+    "FRAME_FOLDER_SUFFIXES",
+    "FrameSequence",
+    "FrameSink",
+    "natural_key",
+    "open_frame_sink",
+    "read_frames",
+]
+
+#: Mesh suffixes picked up from a folder of numbered frames.
+FRAME_FOLDER_SUFFIXES = (".obj", ".ply")
+
+
+def natural_key(name: str) -> list[object]:
+    """Sort key that orders embedded numbers numerically (``frame_2`` < ``frame_10``)."""
+    return [(0, int(t), "") if t.isdigit() else (1, 0, t.lower())
+            for t in re.split(r"(\d+)", name) if t]
+
+
+class FrameSequence:
+    """Lazily read frames of ``(n, 3)`` float64 positions.
+
+    Supports ``len()``, integer indexing (negative too) and iteration; each access
+    reads and checks one frame.
+
+    Attributes
+    ----------
+    path : Path
+    n_vertices : int
+        Vertices per frame.
+    """
+
+    def __init__(self, path: Path, count: int, n_vertices: int,
+                 get: Callable[[int], np.ndarray],
+                 stream: Callable[[], Iterator[np.ndarray]] | None = None,
+                 names: list[str] | None = None) -> None:
+        self.path = path
+        self.n_vertices = n_vertices
+        self._count = count
+        self._get = get
+        self._stream = stream
+        self._names = names
+
+    def __len__(self) -> int:
+        return self._count
+
+    def _label(self, i: int) -> str:
+        return f"{self.path}: frame {i}" + (f" ({self._names[i]})" if self._names else "")
+
+    def _check(self, i: int, a: np.ndarray) -> np.ndarray:
+        a = np.asarray(a)
+        if a.shape != (self.n_vertices, 3):
+            raise MeshMismatchError(
+                f"{self._label(i)} has shape {a.shape}, expected ({self.n_vertices}, 3)")
+        out = np.array(a, dtype=np.float64)  # always a private float64 copy
+        bad = ~np.isfinite(out).all(axis=1)
+        if bad.any():
+            raise InvalidMeshError(f"{self._label(i)}: vertex {int(np.argmax(bad))} is not finite")
+        return out
+
+    def __getitem__(self, i: int) -> np.ndarray:
+        i = int(i)
+        if i < 0:
+            i += self._count
+        if not 0 <= i < self._count:
+            raise IndexError(f"frame {i} out of range for {self._count} frames")
+        return self._check(i, self._get(i))
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        if self._stream is not None:
+            for i, a in enumerate(self._stream()):
+                yield self._check(i, a)
+        else:
+            for i in range(self._count):
+                yield self[i]
+
+    def __repr__(self) -> str:
+        return f"FrameSequence({str(self.path)!r}, frames={self._count}, n={self.n_vertices})"
+
+
+def _check_count(path: Path, n: int, n_vertices: int | None, what: str = "frame 0") -> None:
+    if n_vertices is not None and n != n_vertices:
+        raise MeshMismatchError(f"{path}: {what} has {n} vertices, expected {n_vertices}")
+
+
+def _from_array(path: Path, arr: np.ndarray, n_vertices: int | None) -> FrameSequence:
+    if arr.ndim == 2:  # a single frame
+        arr = arr[None]
+    if arr.ndim != 3 or arr.shape[2] != 3:
+        raise MeshMismatchError(f"{path}: vertices have shape {arr.shape}, expected "
+                                "(frames, n, 3)")
+    _check_count(path, arr.shape[1], n_vertices)
+    return FrameSequence(path, arr.shape[0], arr.shape[1], lambda i: arr[i])
+
+
+def _npz_frames(path: Path, n_vertices: int | None, key: str = "vertices") -> FrameSequence:
+    try:
+        zf = zipfile.ZipFile(path)
+    except (OSError, zipfile.BadZipFile) as exc:
+        raise MeshFormatError(f"cannot read {path}: {exc}") from None
+    with zf:
+        member = key + ".npy"
+        if member not in zf.namelist():
+            keys = [m[:-4] for m in zf.namelist() if m.endswith(".npy")]
+            raise MeshFormatError(f"{path}: no {key!r} array (it holds {keys})")
+        info = zf.getinfo(member)
+        with zf.open(info) as f:
+            version = np.lib.format.read_magic(f)
+            read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                           else np.lib.format.read_array_header_2_0)
+            shape, fortran, dtype = read_header(f)
+            header_len = f.tell()
+        with open(path, "rb") as raw:  # local file header -> start of the member's bytes
+            raw.seek(info.header_offset)
+            local = raw.read(30)
+        name_len, extra_len = struct.unpack("<HH", local[26:30])
+        data_at = info.header_offset + 30 + name_len + extra_len + header_len
+    shape = tuple(shape)
+    if len(shape) == 2:
+        shape = (1, *shape)
+    if len(shape) != 3 or shape[2] != 3:
+        raise MeshMismatchError(f"{path}: {key!r} has shape {shape}, expected (frames, n, 3)")
+    _check_count(path, shape[1], n_vertices)
+    if dtype.hasobject or fortran:
+        return _from_array(path, np.load(path)[key], n_vertices)
+    if info.compress_type == zipfile.ZIP_STORED:
+        mm = np.memmap(path, dtype=dtype, mode="r", offset=data_at, shape=shape)
+        return FrameSequence(path, shape[0], shape[1], lambda i: mm[i])
+    # compressed: stream frames sequentially; random access loads the array once
+    frame_bytes = shape[1] * 3 * dtype.itemsize
+    cache: list[np.ndarray] = []
+
+    def get(i: int) -> np.ndarray:
+        if not cache:
+            with np.load(path) as z:
+                cache.append(z[key].reshape(shape))
+        return cache[0][i]
+
+    def stream() -> Iterator[np.ndarray]:
+        with zipfile.ZipFile(path) as z, z.open(member) as f:
+            f.seek(header_len)
+            for _ in range(shape[0]):
+                yield np.frombuffer(f.read(frame_bytes), dtype=dtype).reshape(shape[1], 3)
+
+    return FrameSequence(path, shape[0], shape[1], get, stream)
+
+
+def _folder_frames(path: Path, n_vertices: int | None) -> FrameSequence:
+    files = sorted((p for p in path.iterdir() if p.suffix.lower() in FRAME_FOLDER_SUFFIXES
+                    and not p.name.startswith(".")), key=lambda p: natural_key(p.name))
+    if not files:
+        raise MeshFormatError(f"{path}: folder holds no {'/'.join(FRAME_FOLDER_SUFFIXES)} frames")
+    first = read_mesh(files[0]).vertices
+    _check_count(path, len(first), n_vertices, f"frame 0 ({files[0].name})")
+    return FrameSequence(path, len(files), len(first),
+                         lambda i: first if i == 0 else read_mesh(files[i]).vertices,
+                         names=[p.name for p in files])
+
+
+def read_frames(path: str | os.PathLike[str], n_vertices: int | None = None) -> FrameSequence:
+    """Open a sequence of posed positions.
+
+    Parameters
+    ----------
+    path
+        ``.npz`` with key ``vertices`` (frames, n, 3) (memory-mapped when stored
+        uncompressed, streamed when compressed), ``.npy`` (frames, n, 3) (memory
+        mapped), ``.pc2`` (memory mapped), a folder of numbered ``.obj``/``.ply``
+        files (natural numeric order: ``frame_2`` before ``frame_10``), or a single
+        mesh file (one frame).
+    n_vertices
+        Expected vertices per frame (e.g. the rest body's count).
+
+    Returns
+    -------
+    FrameSequence
+        ``len()``-able, indexable, iterable; yields (n, 3) float64.
+
+    Raises
+    ------
+    MeshFormatError
+        Missing or unreadable path, unknown format, no ``vertices`` key.
+    MeshMismatchError
+        Wrong array shape, or a frame whose vertex count differs (frame named).
+    InvalidMeshError
+        A frame with non-finite positions (raised when that frame is read).
+    """
+    p = Path(path)
+    if p.is_dir():
+        return _folder_frames(p, n_vertices)
+    if not p.is_file():
+        raise MeshFormatError(f"frames not found: {p}")
+    suffix = p.suffix.lower()
+    if suffix == ".npz":
+        return _npz_frames(p, n_vertices)
+    if suffix == ".npy":
+        try:
+            arr = np.load(p, mmap_mode="r")
+        except (OSError, ValueError) as exc:
+            raise MeshFormatError(f"cannot read {p}: {exc}") from None
+        return _from_array(p, arr, n_vertices)
+    if suffix == ".pc2":
+        return _from_array(p, read_pc2(p, mmap=True), n_vertices)
+    if suffix in MESH_SUFFIXES:
+        return _from_array(p, read_mesh(p).vertices, n_vertices)
+    raise MeshFormatError(f"unsupported frames format {suffix!r} for {p} "
+                          "(use .npz, .npy, .pc2, a mesh file or a folder of meshes)")
+
+
+# ----------------------------------------------------------------------------- sinks
+
+
+class FrameSink:
+    """Writes garment frames one at a time; subclasses pick the format.
+
+    Use as a context manager: on normal exit, or on an exception /
+    ``KeyboardInterrupt`` inside the ``with`` block, it closes and leaves a valid
+    output of the frames appended so far (nothing is written if no frame was).
+
+    Attributes
+    ----------
+    path : Path
+    n_frames : int
+        Frames appended so far.
+    """
+
+    def __init__(self, path: Path, faces: np.ndarray, template: MeshData | None,
+                 fps: float) -> None:
+        self.path = path
+        self.faces = np.asarray(faces, dtype=np.int64)
+        self.template = template
+        self.fps = float(fps)
+        self.n_frames = 0
+        self.n_vertices = None if template is None else len(template.vertices)
+        self.closed = False
+
+    def append(self, vertices: np.ndarray) -> None:
+        """Append one frame of garment positions, (n, 3)."""
+        if self.closed:
+            raise ValueError(f"frame sink for {self.path} is closed")
+        v = np.asarray(vertices, dtype=np.float64)
+        n = self.n_vertices if self.n_vertices is not None else len(v)
+        if v.shape != (n, 3) or (self.faces.size and self.faces.max() >= n):
+            raise MeshMismatchError(f"{self.path}: frame {self.n_frames} has shape {v.shape}, "
+                                    f"expected ({n}, 3)")
+        if not np.isfinite(v).all():
+            raise InvalidMeshError(f"{self.path}: frame {self.n_frames} is not finite")
+        self.n_vertices = n
+        self._append(v)
+        self.n_frames += 1
+
+    def close(self) -> None:
+        """Finish the output (idempotent)."""
+        if not self.closed:
+            self.closed = True
+            if self.n_frames:
+                self._commit()
+            self._discard()
+
+    def abort(self) -> None:
+        """Stop without writing anything further."""
+        self.closed = True
+        self._discard()
+
+    def _append(self, v: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def _commit(self) -> None:
+        pass
+
+    def _discard(self) -> None:
+        pass
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        self.close()
+
+
+class _CollectSink(FrameSink):
+    """Keeps float32 frames in memory and writes them at close (npz / glb)."""
+
+    def __init__(self, *args: object) -> None:
+        super().__init__(*args)  # type: ignore[arg-type]
+        self.frames: list[np.ndarray] = []
+
+    def _append(self, v: np.ndarray) -> None:
+        self.frames.append(v.astype(np.float32))
+
+
+class _NpzSink(_CollectSink):
+    def _commit(self) -> None:
+        frames = np.stack(self.frames)
+        with atomic_write(self.path, "wb") as f:  # uncompressed: read_frames memory-maps it
+            np.savez(f, vertices=frames, faces=self.faces,
+                     t=(np.arange(len(frames)) / self.fps).astype(np.float32))
+
+
+class _GlbSink(_CollectSink):
+    def _commit(self) -> None:
+        frames = np.stack(self.frames)
+        write_glb(self.path, [GlbMesh("garment", frames[0], self.faces, morph_frames=frames,
+                                      frame_times=np.arange(len(frames)) / self.fps)])
+
+
+class _Pc2Sink(FrameSink):
+    writer: Pc2Writer | None = None
+
+    def _append(self, v: np.ndarray) -> None:
+        if self.writer is None:
+            self.writer = Pc2Writer(self.path, len(v))
+        self.writer.append(v)
+
+    def _commit(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+
+    def _discard(self) -> None:
+        if self.writer is not None and not self.writer.closed:
+            self.writer.abort()
+
+
+class _FolderSink(FrameSink):
+    """``frame_0000.obj``, ``frame_0001.obj``, ... each written atomically as it comes."""
+
+    def _append(self, v: np.ndarray) -> None:
+        write_mesh(self.path / f"frame_{self.n_frames:04d}.obj", v,
+                   faces=None if self.template is not None else self.faces,
+                   template=self.template)
+
+
+def open_frame_sink(path: str | os.PathLike[str], faces: np.ndarray,
+                    template: MeshData | None = None, fps: float = 24.0) -> FrameSink:
+    """Open a writer for (frames, n, 3) garment positions, chosen by ``path``.
+
+    Parameters
+    ----------
+    path
+        ``.npz`` (keys ``vertices`` (f, n, 3) float32, ``faces``, ``t``), ``.pc2``
+        (streamed with :class:`Pc2Writer`), ``.glb`` (morph-target animation at
+        ``fps``), or a folder (no suffix, trailing ``/`` or an existing folder):
+        numbered ``frame_0000.obj`` ... written with ``template`` so UVs survive.
+    faces : (m, 3) int
+        Garment triangles.
+    template
+        Rest garment whose vertex count, faces and UVs the output keeps.
+    fps
+        Frames per second (glb animation timing, npz ``t``).
+
+    Returns
+    -------
+    FrameSink
+        Call ``append(vertices)`` per frame and ``close()`` (or use ``with``).
+    """
+    text = os.fspath(path)
+    p = Path(text)
+    if fps <= 0:
+        raise InvalidOptionError(f"fps must be positive, got {fps}")
+    if text.endswith(("/", os.sep)) or p.suffix == "" or p.is_dir():
+        p.mkdir(parents=True, exist_ok=True)
+        return _FolderSink(p, faces, template, fps)
+    kinds = {".npz": _NpzSink, ".pc2": _Pc2Sink, ".glb": _GlbSink}
+    cls = kinds.get(p.suffix.lower())
+    if cls is None:
+        raise InvalidOptionError(f"unsupported output format {p.suffix!r} for {p} "
+                                 "(use .npz, .pc2, .glb or a folder)")
+    return cls(p, faces, template, fps)

@@ -1,0 +1,36 @@
+"""Plain numpy/scipy reference implementations: speed baseline, test oracles and peers.
+
+* :class:`PaperReference`: Zhong 2008's per-pose pipeline (bind, conform, adjust, recover).
+* :class:`SkinningTransfer`: skin-weight transfer from the body + linear blend skinning.
+* metrics: :func:`winding_number`, :func:`segments_cross_mesh`, :func:`closest_point_naive`,
+  :func:`self_contact_zone`, :func:`quality_figures`.
+* closest points: :func:`closest_point_on_surface`, :func:`closest_point_on_triangles`.
+"""
+
+from .closest import (
+    closest_point_naive,
+    closest_point_on_surface,
+    closest_point_on_triangles,
+)
+from .metrics import (
+    quality_figures,
+    segments_cross_mesh,
+    self_contact_zone,
+    winding_number,
+)
+from .paper import PaperReference, minimal_rotation_apply, position_adjustment
+from .skinning_transfer import SkinningTransfer
+
+__all__ = [
+    "PaperReference",
+    "SkinningTransfer",
+    "closest_point_naive",
+    "closest_point_on_surface",
+    "closest_point_on_triangles",
+    "minimal_rotation_apply",
+    "position_adjustment",
+    "quality_figures",
+    "segments_cross_mesh",
+    "self_contact_zone",
+    "winding_number",
+]
