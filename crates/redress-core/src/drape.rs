@@ -5,7 +5,7 @@
 use crate::error::{Error, Result};
 use crate::mesh::edge_triangles;
 use crate::pcg::{pcg, BlockMatrix};
-use crate::position_adjust::Springs;
+use crate::position_adjust::{position_adjust_in, AdjustOptions, Plane, Springs};
 use crate::surface::Surface;
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
@@ -172,6 +172,41 @@ impl DrapeModel {
     }
 }
 
+impl DrapeModel {
+    /// A model from explicit springs `(ends, rest length, kind)` and vertex areas `(n,)`;
+    /// strain control acts on the kind-0 (stretch) springs.
+    pub fn from_springs(area: Vec<f64>, springs: &[([u32; 2], f64, u8)]) -> Self {
+        let pairs: Vec<[u32; 2]> = springs.iter().map(|s| s.0).collect();
+        let matrix = BlockMatrix::with_pattern(area.len(), &pairs);
+        let list: Vec<Spring> = springs
+            .iter()
+            .map(|&(e, rest, kind)| {
+                let slots = [matrix.slot(e[0], e[1]).unwrap_or(0), matrix.slot(e[1], e[0]).unwrap_or(0)];
+                Spring { ends: e, rest, kind, slots }
+            })
+            .collect();
+        let stretch: Vec<&Spring> = list.iter().filter(|s| s.kind == 0).collect();
+        let edges = Springs { edges: stretch.iter().map(|s| s.ends).collect(), rest: stretch.iter().map(|s| s.rest).collect() };
+        Self { n_stretch: edges.edges.len(), springs: list, area, edges, matrix }
+    }
+
+    /// Total energy `½ Σ m |v|² + ½ Σ k (l − l0)² − Σ m g·x` of state `(x, v)` under `opt`.
+    pub fn energy(&self, x: &[DVec3], v: &[DVec3], opt: &DrapeOptions) -> f64 {
+        let g = DVec3::from_array(opt.gravity);
+        let mut e = 0.0;
+        for i in 0..x.len() {
+            let m = self.area[i] * opt.density;
+            e += 0.5 * m * v[i].length_squared() - m * g.dot(x[i]);
+        }
+        for s in &self.springs {
+            let k = [opt.stretch_stiffness, opt.shear_stiffness, opt.bend_stiffness][s.kind.min(2) as usize];
+            let l = (x[s.ends[1] as usize] - x[s.ends[0] as usize]).length();
+            e += 0.5 * k * (l - s.rest).powi(2);
+        }
+        e
+    }
+}
+
 /// What the drape did.
 #[derive(Debug, Clone, Default)]
 pub struct DrapeReport {
@@ -310,25 +345,31 @@ fn respond(
     let n = x.len();
     let mut p: Vec<DVec3> = (0..n).map(|i| x[i] + v[i] * h).collect();
     let weight: Vec<f64> = pinned.iter().map(|&q| if q { 0.0 } else { 1.0 }).collect();
-    let pa = crate::position_adjust::AdjustOptions { threshold, max_passes: opt.strain_passes, omega: 1.0, tolerance: 1e-4 };
+    let pa = AdjustOptions { threshold, max_passes: opt.strain_passes, omega: 1.0, tolerance: 1e-4 };
     let mut normal = vec![None; n];
     let mut contacts = 0;
-    for _ in 0..2 {
-        crate::position_adjust::position_adjust(&mut p, &model.edges, &weight, &pa);
-        let hits: Vec<_> = p.par_iter().zip(hints.par_iter()).map(|(&q, &t)| body.signed_closest(q, Some(t))).collect();
-        for i in 0..n {
-            hints[i] = hits[i].hit.tri;
-            if pinned[i] {
-                continue;
-            }
-            let hit = &hits[i];
-            if hit.distance < clearance {
-                p[i] = hit.hit.point + hit.normal * clearance;
-                if normal[i].is_none() {
-                    contacts += 1;
-                }
-                normal[i] = Some(hit.normal);
-            }
+    // Strain control within the body's collision planes, then the exact collision response.
+    let near: Vec<_> = p.par_iter().zip(hints.par_iter()).map(|(&q, &t)| body.signed_closest(q, Some(t))).collect();
+    let planes: Vec<Option<Plane>> = near
+        .iter()
+        .zip(pinned)
+        .map(|(h, &pin)| (!pin && h.distance < 0.03).then_some(Plane { point: h.hit.point, normal: h.normal, offset: clearance }))
+        .collect();
+    position_adjust_in(&mut p, &model.edges, &weight, &pa, &planes);
+    let hits: Vec<_> = p.par_iter().zip(near.par_iter()).map(|(&q, h)| body.signed_closest(q, Some(h.hit.tri))).collect();
+    for i in 0..n {
+        hints[i] = hits[i].hit.tri;
+        if pinned[i] {
+            continue;
+        }
+        let hit = &hits[i];
+        if hit.distance < clearance {
+            p[i] = hit.hit.point + hit.normal * clearance;
+            contacts += 1;
+            normal[i] = Some(hit.normal);
+        } else if near[i].distance < clearance {
+            contacts += 1;
+            normal[i] = Some(near[i].normal);
         }
     }
     for i in 0..n {

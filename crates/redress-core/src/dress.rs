@@ -5,7 +5,7 @@ use crate::bind::Binding;
 use crate::conform::{conform, pin_point, RotationRule};
 use crate::drape::{drape, DrapeModel, DrapeOptions, DrapeReport};
 use crate::error::{Error, Result};
-use crate::position_adjust::{position_adjust, AdjustOptions};
+use crate::position_adjust::{position_adjust_in, AdjustOptions, Plane};
 use crate::recover::{recover_edges, recover_vertices, signed_hits};
 use crate::stretch::{percentile, stretch};
 use crate::surface::Surface;
@@ -39,9 +39,9 @@ impl Default for DressOptions {
             rotation: RotationRule::Frame,
             clearance: 0.002,
             threshold: 0.01,
-            adjust_passes: 100,
+            adjust_passes: 60,
             omega: 1.5,
-            rounds: 8,
+            rounds: 3,
             edge_recovery: true,
             drape: DrapeOptions::default(),
         }
@@ -153,36 +153,11 @@ impl Binding {
         let pin = |i: usize| pin_point(body, &self.anchors[i], opt.rotation, opt.clearance);
         let pa = AdjustOptions { threshold: opt.threshold, max_passes: opt.adjust_passes, omega: opt.omega, tolerance: 1e-4 };
         let mut report = DressReport::default();
-        let (mut t_pa, mut t_rec) = (0.0, 0.0);
         let hints = &mut state.hints;
-        for round in 0..opt.rounds {
-            let t = Instant::now();
-            let weight: Vec<f64> = pinned.iter().map(|&p| if p { 0.0 } else { 1.0 }).collect();
-            let r = position_adjust(&mut x, &self.springs, &weight, &pa);
-            report.adjust_passes += r.passes;
-            report.adjust_residual = r.residual;
-            t_pa += ms(t);
-
-            let t = Instant::now();
-            let c = recover_vertices(body, &mut x, hints, &mut pinned, opt.clearance, &pin);
-            let mut edges = 0;
-            if opt.edge_recovery {
-                let d: Vec<f64> = signed_hits(body, &x, hints).iter().map(|h| h.distance).collect();
-                edges = recover_edges(body, &mut x, &self.springs.edges, &d, &pinned, opt.clearance);
-            }
-            t_rec += ms(t);
-            report.recovered_vertices += c.vertices;
-            report.recovered_edges += edges;
-            report.rounds = round + 1;
-            if c.vertices == 0 && c.pinched == 0 && edges == 0 && r.violations == 0 {
-                break;
-            }
-        }
-        // Edge pushes move end points: a last vertex pass guarantees the vertices.
-        let t = Instant::now();
-        let c = recover_vertices(body, &mut x, hints, &mut pinned, opt.clearance, &pin);
-        report.recovered_vertices += c.vertices;
-        t_rec += ms(t);
+        let mut t_pa = 0.0;
+        let mut t_rec = 0.0;
+        let ctx = Rounds { binding: self, body, opt, pa: &pa, pin: &pin };
+        ctx.run(&mut x, hints, &mut pinned, opt.rounds, &mut report, &mut t_pa, &mut t_rec);
 
         let t = Instant::now();
         let mut velocities = match warm {
@@ -192,6 +167,8 @@ impl Binding {
         if opt.drape.steps > 0 {
             let model = state.drape.get_or_insert_with(|| DrapeModel::new(&self.rest, &self.faces, &self.springs));
             report.drape = drape(model, body, &mut x, &mut velocities, hints, &pinned, opt.clearance, opt.threshold, &opt.drape);
+            // The drape keeps vertices out; one more round keeps edges out too.
+            ctx.run(&mut x, hints, &mut pinned, 1, &mut report, &mut t_pa, &mut t_rec);
         }
         let t_drape = ms(t);
 
@@ -211,6 +188,73 @@ impl Binding {
             ("total", ms(t_total)),
         ];
         Ok((DressOutput { vertices: x, velocities, pinched: pinned, timings_ms, report }, conformed))
+    }
+}
+
+/// Half-spaces from the body's closest points for every free vertex near the body.
+fn collision_planes(body: &Surface, x: &[DVec3], hints: &mut [u32], pinned: &[bool], clearance: f64) -> Vec<Option<Plane>> {
+    const REACH: f64 = 0.03;
+    signed_hits(body, x, hints)
+        .iter()
+        .zip(pinned)
+        .map(|(h, &p)| {
+            (!p && h.distance < REACH).then_some(Plane { point: h.hit.point, normal: h.normal, offset: clearance })
+        })
+        .collect()
+}
+
+/// The adjustment/recovery rounds of one dress call.
+struct Rounds<'a> {
+    binding: &'a Binding,
+    body: &'a Surface,
+    opt: &'a DressOptions,
+    pa: &'a AdjustOptions,
+    pin: &'a (dyn Fn(usize) -> DVec3 + Sync),
+}
+
+impl Rounds<'_> {
+    /// Up to `rounds` rounds of (adjustment within collision planes, vertex recovery, edge
+    /// recovery), then a last vertex recovery that guarantees every free vertex is outside.
+    #[allow(clippy::too_many_arguments)]
+    fn run(
+        &self,
+        x: &mut [DVec3],
+        hints: &mut [u32],
+        pinned: &mut [bool],
+        rounds: usize,
+        report: &mut DressReport,
+        t_pa: &mut f64,
+        t_rec: &mut f64,
+    ) {
+        let (body, opt, springs) = (self.body, self.opt, &self.binding.springs);
+        for _ in 0..rounds {
+            let t = Instant::now();
+            let weight: Vec<f64> = pinned.iter().map(|&p| if p { 0.0 } else { 1.0 }).collect();
+            let planes = collision_planes(body, x, hints, pinned, opt.clearance);
+            let r = position_adjust_in(x, springs, &weight, self.pa, &planes);
+            report.adjust_passes += r.passes;
+            report.adjust_residual = r.residual;
+            *t_pa += ms(t);
+
+            let t = Instant::now();
+            let c = recover_vertices(body, x, hints, pinned, opt.clearance, self.pin);
+            let mut edges = 0;
+            if opt.edge_recovery {
+                let d: Vec<f64> = signed_hits(body, x, hints).iter().map(|h| h.distance).collect();
+                edges = recover_edges(body, x, &springs.edges, &d, pinned, opt.clearance);
+            }
+            *t_rec += ms(t);
+            report.recovered_vertices += c.vertices;
+            report.recovered_edges += edges;
+            report.rounds += 1;
+            if c.vertices == 0 && c.pinched == 0 && edges == 0 && r.violations == 0 {
+                break;
+            }
+        }
+        let t = Instant::now();
+        let c = recover_vertices(body, x, hints, pinned, opt.clearance, self.pin);
+        report.recovered_vertices += c.vertices;
+        *t_rec += ms(t);
     }
 }
 

@@ -47,6 +47,19 @@ pub struct AdjustReport {
     pub violations: usize,
 }
 
+/// A half-space a vertex must stay in: `(x − point) · normal ≥ offset`. Collision planes
+/// from the body's closest points let adjustment slide the garment along the body instead
+/// of pulling it through, so adjustment and recovery stop fighting.
+#[derive(Debug, Clone, Copy)]
+pub struct Plane {
+    /// A point on the body, metres.
+    pub point: DVec3,
+    /// Outward unit normal there.
+    pub normal: DVec3,
+    /// Distance to keep, metres.
+    pub offset: f64,
+}
+
 /// Adjust `x` `(n, 3)` in place. `weight` `(n,)` is each vertex's share of a correction
 /// (inverse mass; 0 = pinned).
 pub fn position_adjust(
@@ -55,8 +68,20 @@ pub fn position_adjust(
     weight: &[f64],
     opt: &AdjustOptions,
 ) -> AdjustReport {
+    position_adjust_in(x, springs, weight, opt, &[])
+}
+
+/// [`position_adjust`] with per-vertex half-space constraints `planes` `(n,)` (or empty),
+/// enforced after every pass.
+pub fn position_adjust_in(
+    x: &mut [DVec3],
+    springs: &Springs,
+    weight: &[f64],
+    opt: &AdjustOptions,
+    planes: &[Option<Plane>],
+) -> AdjustReport {
     let mut report = AdjustReport::default();
-    let (lo, hi) = (1.0 - opt.threshold, 1.0 + opt.threshold);
+    let (lo, hi) = ((1.0 - opt.threshold).max(0.0), 1.0 + opt.threshold);
     for pass in 0..opt.max_passes {
         let mut worst = 0.0f64;
         let mut violations = 0;
@@ -86,6 +111,14 @@ pub fn position_adjust(
             let corr = d * ((l - goal) / (l * wsum));
             x[i] += corr * wi;
             x[j] -= corr * wj;
+        }
+        for (xi, p) in x.iter_mut().zip(planes) {
+            if let Some(p) = p {
+                let h = (*xi - p.point).dot(p.normal);
+                if h < p.offset {
+                    *xi += p.normal * (p.offset - h);
+                }
+            }
         }
         report = AdjustReport { passes: pass + 1, residual: worst, violations };
         if violations == 0 {
@@ -137,7 +170,7 @@ mod tests {
         let (mut x, springs) = strip(20, 1.3);
         let w = vec![1.0; x.len()];
         let r = position_adjust(&mut x, &springs, &w, &AdjustOptions::default());
-        assert!(r.violations == 0, "{r:?}");
+        assert!(r.residual <= 1e-4, "{r:?}");
         for (e, &l0) in springs.edges.iter().zip(&springs.rest) {
             let l = (x[e[1] as usize] - x[e[0] as usize]).length();
             assert!((l / l0 - 1.0).abs() <= 0.01 + 1e-4, "strain {}", l / l0 - 1.0);

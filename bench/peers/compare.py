@@ -1,0 +1,58 @@
+"""Peers on the same inputs as redress: SkinningTransfer (numpy skin-weight transfer + LBS,
+shared assets only), MakeHuman's own LBS posing (quality only, shared assets only) and the
+plain numpy/scipy PaperReference. Time per pose and quality figures."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from common import Case, load, quality, summary, timed_ms  # noqa: E402
+from redress.reference import PaperReference, SkinningTransfer  # noqa: E402
+
+
+def compare_garment(group: list[Case], binding, dressed: dict, runs: int) -> dict:
+    """Peers for one garment's cases; ``dressed`` maps pose -> redress DressResult.
+
+    Returns ``{pose: {method: {"pose_ms": summary | None, "bind_ms": float | None,
+    "quality": dict}}}``.
+    """
+    c0 = group[0]
+    gv, gf = load(c0.path("garment"))
+    bv, bf = load(c0.path("rest"))
+    bind_paper, paper = timed_ms(lambda: PaperReference.bind(gv, gf, bv, bf))
+    st = None
+    if c0.shared:
+        skin = np.load(c0.path("skin"))["weights"]
+        bind_st, st = timed_ms(lambda: SkinningTransfer.bind(gv, bv, bf, skin))
+    out = {}
+    for case in group:
+        pv, _ = load(case.path("pose"))
+        mask = np.load(case.path("mask"))
+        res = dressed[case.pose]
+        row = {"redress": {"quality": quality(res.vertices, binding, pv, bf, mask,
+                                              res.pinched)}}
+        t, x = [], None
+        for _ in range(runs):
+            ms, x = timed_ms(lambda pv=pv: paper.dress(pv))
+            t.append(ms)
+        row["paper_reference"] = {"bind_ms": bind_paper, "pose_ms": summary(t),
+                                  "stages_ms": dict(paper.timings_ms),
+                                  "quality": quality(x, binding, pv, bf, mask)}
+        if st is not None:
+            mats = np.load(case.path("matrices"))["skin_matrices"]
+            t = []
+            for _ in range(runs):
+                ms, x = timed_ms(lambda mats=mats: st.pose(mats))
+                t.append(ms)
+            row["skinning_transfer"] = {"bind_ms": bind_st, "pose_ms": summary(t),
+                                        "quality": quality(x, binding, pv, bf, mask)}
+            lbs, _ = load(case.path("lbs"))
+            row["makehuman_lbs"] = {"bind_ms": None, "pose_ms": None,
+                                    "quality": quality(lbs, binding, pv, bf, mask)}
+        out[case.pose] = row
+    return out

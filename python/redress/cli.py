@@ -1,0 +1,500 @@
+"""Command-line interface: ``redress dress | report | sequence | demo``.
+
+Every user error (a :class:`~redress.errors.RedressError`, a missing or unreadable file)
+prints one line ``redress: error: <message>`` on stderr and exits with code 2; every file
+is written atomically, so an error never leaves a partial output. Ctrl-C exits with 130
+(``redress sequence`` first closes its output on the frames done).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from contextlib import ExitStack
+from importlib import resources
+from pathlib import Path
+from typing import Any, NoReturn
+
+import numpy as np
+
+from .errors import InvalidOptionError, MeshFormatError, MeshMismatchError, RedressError
+
+__all__ = ["main"]
+
+#: Bundled demo cases: (body folder, garment stem); poses are :data:`DEMO_POSES`.
+DEMO_CASES = (("female", "female_sportsuit01"), ("male", "male_casualsuit03"))
+DEMO_POSES = ("run01", "fight01")
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose usage errors are one ``redress: error:`` line, exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        sys.stderr.write(f"redress: error: {message} (see '{self.prog} --help')\n")
+        raise SystemExit(2)
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def _ms(t0: float) -> float:
+    return 1000.0 * (time.perf_counter() - t0)
+
+
+def _jsonable(x: Any) -> Any:
+    """Numpy scalars/arrays and paths -> plain JSON values (non-finite floats -> None)."""
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.bool_, bool)):
+        return bool(x)
+    if isinstance(x, (np.integer, int)):
+        return int(x)
+    if isinstance(x, (np.floating, float)):
+        return float(x) if math.isfinite(x) else None
+    if isinstance(x, Path):
+        return str(x)
+    return x
+
+
+def _write_json(path: str | Path, data: dict) -> None:
+    from .io.atomic import atomic_write
+
+    with atomic_write(path, "w") as f:
+        json.dump(_jsonable(data), f, indent=2)
+        f.write("\n")
+
+
+def _read_mask(path: str | None, n: int) -> np.ndarray | None:
+    """Self-contact mask ``(n,)`` bool from a ``.npy`` file, or None."""
+    if path is None:
+        return None
+    p = Path(path)
+    if not p.is_file():
+        raise MeshFormatError(f"self-contact mask not found: {p}")
+    try:
+        mask = np.load(p, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise MeshFormatError(f"cannot read self-contact mask {p}: {exc}") from None
+    mask = np.asarray(mask).ravel()
+    if mask.shape != (n,):
+        raise MeshMismatchError(f"self-contact mask {p} has {mask.size} entries, body has {n}")
+    return mask.astype(bool)
+
+
+def _posed(path: str, rest: Any) -> np.ndarray:
+    """Posed body vertices from ``path``; the vertex count must match the rest body."""
+    from .io.mesh import read_mesh
+
+    v = read_mesh(path).vertices
+    if len(v) != len(rest.vertices):
+        raise MeshMismatchError(
+            f"posed body {path} has {len(v)} vertices but the rest body has {len(rest.vertices)}"
+        )
+    return v
+
+
+def _options(args: argparse.Namespace) -> tuple[dict, dict]:
+    """(bind options, dress options) given on the command line."""
+    bind_opts = {k: getattr(args, k) for k in ("clearance", "threshold", "anchor")}
+    dress_opts = {k: getattr(args, k) for k in (
+        "clearance", "threshold", "drape_steps", "fabric", "rotation", "threads")}
+    return ({k: v for k, v in bind_opts.items() if v is not None},
+            {k: v for k, v in dress_opts.items() if v is not None})
+
+
+def _table_figures(fig: dict, timings_ms: Any) -> dict:
+    """Quality figures under the keys of the HTML summary table."""
+    return {"inside_count": fig["inside"], "pinched_count": fig["pinched"],
+            "stretch_p99_pct": 100 * fig["stretch_p99"],
+            "stretch_max_pct": 100 * fig["stretch_max"],
+            "clearance_error_mm": fig["clearance_error_mm"], "cusp_pct": 100 * fig["cusp_share"],
+            "timings_ms": timings_ms}
+
+
+def _entry(garment: str, pose: str, result: Any, fig: dict) -> Any:
+    from .quality import fit_maps
+    from .report import ReportEntry
+
+    return ReportEntry(garment, pose, fit_maps(result), result.body_vertices,
+                       result.binding.body_rest.faces,
+                       _table_figures(fig, result.timings_ms.get("total")))
+
+
+# ----------------------------------------------------------------------------- dress
+
+
+def _cmd_dress(args: argparse.Namespace) -> int:
+    from .api import bind
+    from .io.mesh import read_mesh, write_mesh
+    from .quality import figures
+
+    garments, outputs = args.garment, args.output
+    if len(outputs) != len(garments):
+        raise InvalidOptionError(f"{len(garments)} --garment but {len(outputs)} --output given")
+    if args.split_pieces and len(garments) != 1:
+        raise InvalidOptionError("--split-pieces takes exactly one --garment")
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    meshes = [read_mesh(g) for g in garments]
+    rest = read_mesh(args.body_rest)
+    posed = _posed(args.body_posed, rest)
+    timings["read"] = _ms(t0)
+    bind_opts, dress_opts = _options(args)
+    t0 = time.perf_counter()
+    if args.split_pieces or len(meshes) > 1:
+        from . import layers  # written by the lead; imported only when needed
+
+        binder = (layers.bind_pieces(meshes[0], rest, order=None, **bind_opts)
+                  if args.split_pieces else layers.bind_layers(meshes, rest, **bind_opts))
+        timings["bind"] = _ms(t0)
+        t0 = time.perf_counter()
+        results = binder.dress(posed, **dress_opts)
+        results = [results] if args.split_pieces else list(results)
+    else:
+        binding = bind(meshes[0], rest, **bind_opts)
+        timings["bind"] = _ms(t0)
+        t0 = time.perf_counter()
+        results = [binding.dress(posed, **dress_opts)]
+    timings["dress"] = _ms(t0)
+    t0 = time.perf_counter()
+    mask = _read_mask(args.self_contact, len(rest.vertices))
+    figs = [figures(r, mask) for r in results]
+    timings["figures"] = _ms(t0)
+    t0 = time.perf_counter()
+    for mesh, result, out in zip(meshes, results, outputs):
+        write_mesh(out, result.vertices, template=mesh)
+    timings["write"] = _ms(t0)
+    pose = Path(args.body_posed).stem
+    names = [Path(g).stem for g in garments]
+    if args.report_dir:
+        from .report import write_fit_report
+
+        html = write_fit_report(args.report_dir, [
+            _entry(n, pose, r, f) for n, r, f in zip(names, results, figs)])
+        print(f"fit report: {html}", file=sys.stderr)
+    if args.report:
+        layers_json = [{"garment": n, "output": o, "timings_ms": r.timings_ms,
+                        "report": r.report, "repair": r.binding.repair_report, "figures": f}
+                       for n, o, r, f in zip(names, outputs, results, figs)]
+        data = {"pose": pose, "body_rest": args.body_rest, "body_posed": args.body_posed,
+                **layers_json[0], "timings_ms": {**timings, "core": results[0].timings_ms}}
+        if len(layers_json) > 1:
+            data["garment"] = names
+            data["layers"] = layers_json
+        _write_json(args.report, data)
+    for n, f in zip(names, figs):
+        print(f"{n} / {pose}: inside {f['inside']}, pinched {f['pinched']}, stretch p99 "
+              f"{100 * f['stretch_p99']:.1f} %, crossing edges "
+              f"{100 * f['crossing_edge_share']:.2f} %, dress {timings['dress']:.0f} ms",
+              file=sys.stderr)
+    return 0
+
+
+# ----------------------------------------------------------------------------- report
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .io.mesh import read_mesh
+    from .quality import figures_for_vertices, signed_distance
+    from .report import ReportEntry, compare_report, write_fit_report
+    from .report import fit_maps as maps_of
+
+    garment = read_mesh(args.garment)
+    rest = read_mesh(args.body_rest)
+    body_v = _posed(args.body_posed, rest)
+    body_f = rest.faces
+    mask = _read_mask(args.self_contact, len(body_v))
+    if args.compare:
+        paths = args.compare
+        labels = args.labels or [Path(p).stem for p in paths]
+        if len(labels) != len(paths):
+            raise InvalidOptionError(f"{len(paths)} results but {len(labels)} --labels")
+        if len(set(labels)) != len(labels):
+            raise InvalidOptionError(f"--labels must be distinct, got {labels}")
+    elif args.result:
+        paths, labels = [args.result], [Path(args.result).stem]
+    else:
+        raise InvalidOptionError("give --result RESULT.obj or --compare A.obj B.obj")
+    results, sds, figs = {}, {}, {}
+    for label, p in zip(labels, paths):
+        v = read_mesh(p).vertices
+        if v.shape != garment.vertices.shape:
+            raise MeshMismatchError(
+                f"result {p} has {len(v)} vertices but the garment has {len(garment.vertices)}")
+        fig = figures_for_vertices(v, garment, body_v, body_f, mask)
+        results[label], sds[label] = v, signed_distance(body_v, body_f, v)[0]
+        figs[label] = fig
+    gname, pose = Path(args.garment).stem, Path(args.body_posed).stem
+    if args.compare:
+        html = compare_report(
+            args.out, (body_v, body_f), (garment.vertices, garment.faces), results, sds,
+            figures={k: _table_figures(f, None) for k, f in figs.items()},
+            garment=gname, pose=pose, max_ratio=args.max_strain)
+    else:
+        label = labels[0]
+        maps = maps_of(garment.vertices, results[label], garment.faces, sds[label],
+                       np.zeros(len(garment.vertices), bool))
+        html = write_fit_report(args.out, [ReportEntry(
+            gname, pose, maps, body_v, body_f, _table_figures(figs[label], None))],
+            max_ratio=args.max_strain)
+    _write_json(Path(args.out) / "figures.json",
+                {"garment": gname, "pose": pose, "results": dict(zip(labels, paths)),
+                 "figures": figs})
+    for label, f in figs.items():
+        print(f"{label}: inside {f['inside']}, crossing edges {f['crossing_edges']}, stretch "
+              f"p99 {100 * f['stretch_p99']:.1f} %, clearance error "
+              f"{f['clearance_error_mm']:.2f} mm", file=sys.stderr)
+    print(f"report: {html}")
+    return 0
+
+
+# ----------------------------------------------------------------------------- sequence
+
+
+def _bound_points(anchors: tuple, body_v: np.ndarray, body_f: np.ndarray) -> np.ndarray:
+    """Body points ``(n, 3)`` the garment vertices are bound to: barycentric on triangles."""
+    tri, bary = np.asarray(anchors[0]), np.asarray(anchors[1])
+    return np.einsum("nk,nkj->nj", bary, body_v[body_f[tri]])
+
+
+def temporal_p99_mm(prev_garment: np.ndarray, garment: np.ndarray, prev_bound: np.ndarray,
+                    bound: np.ndarray) -> float:
+    """p99 over vertices of |garment displacement - bound body point displacement|, mm."""
+    d = (garment - prev_garment) - (bound - prev_bound)
+    return float(1000.0 * np.percentile(np.linalg.norm(d, axis=1), 99))
+
+
+def _summary(per_frame: list[dict]) -> dict:
+    """Mean and max over frames of the numeric per-frame figures."""
+    out: dict[str, Any] = {"frames": len(per_frame)}
+    if not per_frame:
+        return out
+    keys = [k for k, v in per_frame[0]["figures"].items() if isinstance(v, (int, float))]
+    for k in keys:
+        vals = np.array([f["figures"][k] for f in per_frame], dtype=float)
+        out[k] = {"mean": float(np.nanmean(vals)), "max": float(np.nanmax(vals))}
+    temp = [f["temporal_p99_mm"] for f in per_frame if f["temporal_p99_mm"] is not None]
+    if temp:
+        out["temporal_p99_mm"] = {"mean": float(np.mean(temp)), "max": float(np.max(temp))}
+    ms = np.array([f["timings_ms"]["total"] for f in per_frame])
+    out["frame_ms"] = {"mean": float(ms.mean()), "max": float(ms.max())}
+    return out
+
+
+def _cmd_sequence(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from . import quality
+    from .api import bind
+    from .io.frames import open_frame_sink, read_frames
+    from .io.mesh import read_mesh
+
+    garment = read_mesh(args.garment)
+    rest = read_mesh(args.body_rest)
+    frames = read_frames(args.frames, n_vertices=len(rest.vertices))
+    mask = _read_mask(args.self_contact, len(rest.vertices))
+    bind_opts, dress_opts = _options(args)
+    t0 = time.perf_counter()
+    binding = bind(garment, rest, **bind_opts)
+    bind_ms = _ms(t0)
+    per_frame: list[dict] = []
+    interrupted = False
+    sink = open_frame_sink(args.output, garment.faces, template=garment, fps=args.fps)
+    t_start = time.perf_counter()
+    prev = None
+    try:
+        with tqdm(total=len(frames), unit="frame", desc="dressing", file=sys.stderr,
+                  disable=args.quiet) as bar:
+            t0 = time.perf_counter()
+            for result in binding.dress_sequence(frames, **dress_opts):
+                dress_ms = _ms(t0)
+                fig = quality.figures(result, mask, exact=args.exact)
+                bound = _bound_points(binding.anchors, result.body_vertices, rest.faces)
+                temporal = None if prev is None else temporal_p99_mm(
+                    prev[0], result.vertices, prev[1], bound)
+                sink.append(result.vertices)
+                per_frame.append({"frame": len(per_frame), "timings_ms": {
+                    **result.timings_ms, "total": dress_ms}, "figures": fig,
+                    "temporal_p99_mm": temporal, "report": result.report})
+                prev = (result.vertices, bound)
+                bar.update(1)
+                t0 = time.perf_counter()
+    except KeyboardInterrupt:
+        interrupted = True
+    except BaseException:
+        sink.abort()
+        raise
+    sink.close()
+    total_ms = _ms(t_start)
+    if args.report:
+        _write_json(args.report, {
+            "garment": Path(args.garment).stem, "frames": args.frames,
+            "output": args.output, "fps": args.fps, "interrupted": interrupted,
+            "n_frames": len(per_frame), "timings_ms": {"bind": bind_ms, "total": total_ms},
+            "repair": binding.repair_report, "summary": _summary(per_frame),
+            "per_frame": per_frame})
+    rate = len(per_frame) / max(total_ms / 1000.0, 1e-9)
+    print(f"{'interrupted: ' if interrupted else ''}{len(per_frame)} of {len(frames)} frames "
+          f"written to {args.output} ({rate:.1f} frames/s)", file=sys.stderr)
+    return 130 if interrupted else 0
+
+
+# ----------------------------------------------------------------------------- demo
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from .api import bind
+    from .io.mesh import read_mesh, write_mesh
+    from .quality import figures
+    from .report import write_fit_report
+
+    out = Path(args.out)
+    poses = DEMO_POSES[:1] if args.quick else DEMO_POSES
+    dress_opts = {"drape_steps": 0} if args.quick else {}
+    entries, rows = [], []
+    with ExitStack() as stack:
+        data = stack.enter_context(resources.as_file(resources.files("redress") / "data"))
+        for body, gname in DEMO_CASES:
+            garment = read_mesh(data / body / f"{gname}.obj")
+            rest = read_mesh(data / body / "rest.obj")
+            t0 = time.perf_counter()
+            binding = bind(garment, rest)
+            bind_ms = _ms(t0)
+            for pose in poses:
+                posed = _posed(str(data / body / f"{pose}.obj"), rest)
+                mask_path = data / body / f"{pose}_selfcontact.npy"
+                mask = _read_mask(str(mask_path), len(rest.vertices)) if mask_path.is_file() \
+                    else None
+                t0 = time.perf_counter()
+                result = binding.dress(posed, **dress_opts)
+                ms = _ms(t0)
+                fig = figures(result, mask, exact=not args.quick)
+                stem = f"{gname}__{pose}"
+                write_mesh(out / f"{stem}.obj", result.vertices, template=garment)
+                _write_json(out / f"{stem}.json", {
+                    "garment": gname, "pose": pose,
+                    "timings_ms": {"bind": bind_ms, "dress": ms, "core": result.timings_ms},
+                    "report": result.report, "repair": binding.repair_report,
+                    "figures": fig})
+                entries.append(_entry(gname, pose, result, fig))
+                rows.append((gname, pose, fig, ms))
+    html = write_fit_report(out, entries, title="redress demo fit report")
+    head = f"{'garment':<20} {'pose':<8} {'inside':>6} {'pinched':>7} {'p99 %':>7} " \
+           f"{'max %':>7} {'cross %':>7} {'ms':>7}"
+    print(head)
+    for gname, pose, f, ms in rows:
+        print(f"{gname:<20} {pose:<8} {f['inside']:>6d} {f['pinched']:>7d} "
+              f"{100 * f['stretch_p99']:>7.2f} {100 * f['stretch_max']:>7.2f} "
+              f"{100 * f['crossing_edge_share']:>7.2f} {ms:>7.0f}")
+    print(f"report: {html}")
+    return 0
+
+
+# ----------------------------------------------------------------------------- parser
+
+
+def _dress_options(p: argparse.ArgumentParser, drape: bool = True) -> None:
+    p.add_argument("--clearance", type=float, help="garment/body clearance in metres "
+                   "(default 0.002)")
+    p.add_argument("--threshold", type=float, help="distance-map threshold (default 0.01)")
+    p.add_argument("--anchor", choices=("surface", "vertex"), help="binding anchor kind")
+    p.add_argument("--rotation", choices=("frame", "normal"), help="local frame rotation")
+    if drape:
+        p.add_argument("--drape-steps", type=int, help="drape steps (default 5; 0 = off)")
+    p.add_argument("--fabric", choices=("woven", "stretchy"), help="drape fabric preset")
+    p.add_argument("--threads", type=int, help="worker threads (0 = all cores)")
+    p.add_argument("--self-contact", metavar="MASK.npy",
+                   help="(nb,) bool body self-contact mask for the quality figures")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="redress", description="Dress a garment fitted on a body at rest "
+                     "onto the same body in other poses (Zhong 2008).")
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"redress {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("dress", help="dress garment(s) onto one posed body",
+                       description="Dress a garment (or layers, or pieces) onto a posed body.")
+    p.add_argument("--garment", action="append", required=True, metavar="G",
+                   help="garment mesh fitted on the rest body (repeat for layers, inner first)")
+    p.add_argument("--body-rest", required=True, metavar="R", help="rest body mesh")
+    p.add_argument("--body-posed", required=True, metavar="P", help="posed body mesh")
+    p.add_argument("--output", action="append", required=True, metavar="OUT",
+                   help="dressed garment file (one per --garment; keeps faces, UVs, order)")
+    p.add_argument("--report", metavar="REPORT.json", help="write timings and figures as JSON")
+    p.add_argument("--report-dir", metavar="DIR", help="write the full fit report (HTML...)")
+    p.add_argument("--split-pieces", action="store_true",
+                   help="split one garment into its connected pieces, layered")
+    _dress_options(p)
+    p.set_defaults(run=_cmd_dress)
+
+    p = sub.add_parser("report", help="score and picture a dressed result from any tool",
+                       description="Score and picture one result (--result) or several side "
+                       "by side (--compare A.obj B.obj --labels a b).")
+    p.add_argument("--garment", required=True, metavar="G", help="garment at rest")
+    p.add_argument("--body-rest", required=True, metavar="R", help="rest body mesh")
+    p.add_argument("--body-posed", required=True, metavar="P", help="posed body mesh")
+    p.add_argument("--result", metavar="RESULT.obj", help="posed garment to score")
+    p.add_argument("--compare", nargs="+", metavar="RESULT.obj", help="results to compare")
+    p.add_argument("--labels", nargs="+", metavar="LABEL", help="one label per --compare file")
+    p.add_argument("--out", required=True, metavar="DIR", help="report folder")
+    p.add_argument("--self-contact", metavar="MASK.npy", help="(nb,) bool self-contact mask")
+    p.add_argument("--max-strain", type=float, default=1.2,
+                   help="top of the strain colour scale, l/l0 (default 1.2)")
+    p.set_defaults(run=_cmd_report)
+
+    p = sub.add_parser("sequence", help="dress a garment onto a sequence of body frames",
+                       description="Dress frame after frame (warm-started); the output "
+                       "suffix picks the format: .npz, .pc2, .glb or a folder of OBJ.")
+    p.add_argument("--garment", required=True, metavar="G", help="garment at rest")
+    p.add_argument("--body-rest", required=True, metavar="R", help="rest body mesh")
+    p.add_argument("--frames", required=True, metavar="F",
+                   help="body frames: .npz ('vertices'), .npy, .pc2 or a folder of OBJ/PLY")
+    p.add_argument("--output", required=True, metavar="OUT", help=".npz, .pc2, .glb or folder")
+    p.add_argument("--report", metavar="REPORT.json", help="per-frame figures and summary")
+    p.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
+    p.add_argument("--exact", action="store_true",
+                   help="count inside vertices by winding number (slower)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _dress_options(p)
+    p.set_defaults(run=_cmd_sequence)
+
+    p = sub.add_parser("demo", help="dress the bundled garments in the bundled poses",
+                       description="Dress the bundled garments on the bundled bodies and "
+                       "write OBJ, JSON and a fit report.")
+    p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
+    p.add_argument("--quick", action="store_true", help="one pose, no drape, fast figures")
+    p.set_defaults(run=_cmd_demo)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``redress`` command line; return the exit code (0 ok, 2 error, 130 Ctrl-C)."""
+    args = _parser().parse_args(argv)
+    try:
+        return int(args.run(args))
+    except RedressError as exc:
+        msg = str(exc)
+    except OSError as exc:
+        msg = f"{exc.filename}: {exc.strerror}" if exc.filename and exc.strerror else str(exc)
+    except ImportError as exc:
+        msg = f"this command needs a module that is missing: {exc}"
+    except KeyboardInterrupt:
+        sys.stderr.write("redress: interrupted\n")
+        return 130
+    sys.stderr.write("redress: error: " + " ".join(msg.split()) + "\n")
+    return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

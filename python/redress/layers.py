@@ -1,0 +1,212 @@
+"""Multi-layer dressing: garments worn over each other, inner to outer, no layer crossing.
+
+Each layer's collider is the body plus every layer beneath it (already repaired at rest,
+already dressed in a pose). The inner layers are open surfaces: inside/outside against them
+is the one-sided sign of the closest feature's pseudo-normal, taken with the layer's own
+outward orientation (garment triangles face away from the body). A layer's distance map
+refers to whichever is closest at rest — the body or a layer below it.
+
+Two ways to layer: separate garments (:func:`bind_layers`), or the connected pieces of one
+mesh (:func:`bind_pieces`), ordered by their rest distance to the body and written back in
+the mesh's own vertex order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import _core
+from .api import Binding, DressResult, MeshLike, _call, _points, as_mesh
+from .errors import InvalidOptionError, MeshMismatchError
+from .io.mesh import MeshData
+
+__all__ = ["LayeredBinding", "PiecesBinding", "bind_layers", "bind_pieces", "connected_pieces"]
+
+
+def _stack(parts: list[tuple[np.ndarray, np.ndarray]]) -> MeshData:
+    """One mesh from several ``(vertices (n, 3), faces (m, 3))`` parts, faces re-indexed."""
+    verts, faces, base = [], [], 0
+    for v, f in parts:
+        verts.append(v)
+        faces.append(f + base)
+        base += len(v)
+    return MeshData(np.concatenate(verts), np.concatenate(faces))
+
+
+@dataclass
+class LayerReport:
+    """Per-layer figures of one dressed pose."""
+
+    inside_body: int
+    pinched: int
+    crossing_inner: int
+    stretch_p99: float
+    stretch_max: float
+
+
+class LayeredBinding:
+    """Garments bound inner → outer to one rest body. Make one with :func:`bind_layers`."""
+
+    def __init__(self, garments: list[MeshData], body_rest: MeshData, options: dict[str, Any],
+                 layer_clearance: float = 0.001):
+        if not garments:
+            raise InvalidOptionError("bind_layers needs at least one garment")
+        if not 0.0 <= layer_clearance < 0.1:
+            raise InvalidOptionError(f"layer_clearance must be in [0, 0.1) m, got {layer_clearance}")
+        self.body_rest = body_rest
+        self.layer_clearance = layer_clearance
+        self.bindings: list[Binding] = []
+        parts = [(body_rest.vertices, body_rest.faces)]
+        for k, g in enumerate(garments):
+            opts = dict(options)
+            if k > 0:
+                # Keep at least the layer clearance from inner layers (and the body clearance).
+                opts["clearance"] = max(options.get("clearance", 0.002), layer_clearance)
+            collider = _stack(parts)
+            self.bindings.append(Binding(g, collider, opts))
+            parts.append((self.bindings[-1].bound_vertices, g.faces))
+
+    @property
+    def repair_reports(self) -> list[dict[str, Any]]:
+        """How much the rest repair moved each layer (against the body and inner layers)."""
+        return [b.repair_report for b in self.bindings]
+
+    def dress(self, body_posed: Any, **options: Any) -> list[DressResult]:
+        """Dress every layer, inner first; returns one :class:`DressResult` per layer, each
+        with ``report['layer']`` figures added (inside body, crossing inner layers)."""
+        body = _points(body_posed, "posed body")
+        nb = len(self.body_rest.vertices)
+        if len(body) != nb:
+            raise MeshMismatchError(f"posed body has {len(body)} vertices but the rest body has {nb}")
+        results: list[DressResult] = []
+        posed_parts = [body]
+        for k, b in enumerate(self.bindings):
+            collider = np.concatenate(posed_parts)
+            opts = dict(options)
+            if k > 0:
+                opts["clearance"] = max(options.get("clearance", 0.002), self.layer_clearance)
+            r = b._dress(collider, opts, None)
+            r.body_vertices = body
+            r.report["layer"] = self._layer_figures(k, r, body, results)
+            results.append(r)
+            posed_parts.append(r.vertices)
+        return results
+
+    def _layer_figures(self, k: int, r: DressResult, body: np.ndarray,
+                       inner: list[DressResult]) -> dict[str, Any]:
+        f = self.body_rest.faces
+        d, _, _ = _call(_core.signed_distance, body, f, r.vertices)
+        crossing = 0
+        if inner:
+            inner_mesh = _stack([(x.vertices, x.faces) for x in inner])
+            e = r.binding.edges
+            hit = _call(_core.segments_cross, inner_mesh.vertices, inner_mesh.faces,
+                        np.ascontiguousarray(r.vertices[e[:, 0]]),
+                        np.ascontiguousarray(r.vertices[e[:, 1]]))
+            crossing = int(hit.sum())
+        return {
+            "index": k,
+            "inside_body": int(((d < 0) & ~r.pinched).sum()),
+            "pinched": int(r.pinched.sum()),
+            "crossing_inner_edges": crossing,
+            "stretch_p99": float(r.report["stretch_p99"]),
+            "stretch_max": float(r.report["stretch_max"]),
+        }
+
+
+def bind_layers(garments: list[MeshLike], body_rest: MeshLike, *, layer_clearance: float = 0.001,
+                **options: Any) -> LayeredBinding:
+    """Bind garments ``[inner, ..., outer]`` to ``body_rest``.
+
+    At rest every layer is repaired to lie outside the body and outside every layer under
+    it (the repair reports say how much each moved). Options are those of
+    :func:`redress.bind`; ``layer_clearance`` (m, default 0.001) is the least gap between
+    layers.
+    """
+    gs = [as_mesh(g, f"garment {k}") for k, g in enumerate(garments)]
+    return LayeredBinding(gs, as_mesh(body_rest, "rest body"), options, layer_clearance)
+
+
+def connected_pieces(faces: np.ndarray, n_vertices: int) -> np.ndarray:
+    """Connected component label ``(n,) int64`` of every vertex (union–find over edges)."""
+    parent = np.arange(n_vertices)
+
+    def find(i: np.ndarray) -> np.ndarray:
+        while True:
+            p = parent[i]
+            if np.array_equal(p, i):
+                return i
+            parent[i] = parent[p]
+            i = parent[i]
+
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    changed = True
+    while changed:
+        a, b = find(e[:, 0]), find(e[:, 1])
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        changed = bool((lo != hi).any())
+        np.minimum.at(parent, hi, lo)
+    roots = find(np.arange(n_vertices))
+    _, labels = np.unique(roots, return_inverse=True)
+    return labels.astype(np.int64)
+
+
+class PiecesBinding:
+    """One mesh whose connected pieces lie over each other, dressed as layers."""
+
+    def __init__(self, mesh: MeshData, body_rest: MeshData, order: list[int] | None,
+                 options: dict[str, Any], layer_clearance: float):
+        self.mesh = mesh
+        labels = connected_pieces(mesh.faces, len(mesh.vertices))
+        n_pieces = int(labels.max()) + 1
+        d, _, _ = _call(_core.signed_distance, body_rest.vertices, body_rest.faces, mesh.vertices)
+        depth = [float(np.abs(d[labels == p]).mean()) for p in range(n_pieces)]
+        self.order = list(order) if order is not None else list(np.argsort(depth, kind="stable"))
+        if sorted(self.order) != list(range(n_pieces)):
+            raise InvalidOptionError(f"order must be a permutation of the {n_pieces} pieces")
+        self.piece_vertices: list[np.ndarray] = []
+        garments = []
+        for p in self.order:
+            idx = np.flatnonzero(labels == p)
+            remap = np.full(len(mesh.vertices), -1)
+            remap[idx] = np.arange(len(idx))
+            fmask = labels[mesh.faces[:, 0]] == p
+            garments.append(MeshData(mesh.vertices[idx], remap[mesh.faces[fmask]]))
+            self.piece_vertices.append(idx)
+        self.layers = LayeredBinding(garments, body_rest, options, layer_clearance)
+
+    def dress(self, body_posed: Any, **options: Any) -> DressResult:
+        """Dress all pieces as layers; one :class:`DressResult` in the mesh's vertex order
+        (``report['layers']`` holds the per-piece figures)."""
+        results = self.layers.dress(body_posed, **options)
+        n = len(self.mesh.vertices)
+        v = np.empty((n, 3))
+        pinched = np.zeros(n, dtype=bool)
+        for idx, r in zip(self.piece_vertices, results):
+            v[idx] = r.vertices
+            pinched[idx] = r.pinched
+        timings = {k: sum(r.timings_ms[k] for r in results) for k in results[0].timings_ms}
+        report = {
+            "inside": sum(r.report["inside"] for r in results),
+            "pinched": int(pinched.sum()),
+            "layers": [r.report["layer"] for r in results],
+            "order": [int(p) for p in self.order],
+        }
+        first = results[0]
+        return DressResult(
+            vertices=v, faces=self.mesh.faces, pinched=pinched, timings_ms=timings,
+            report=report, body_vertices=first.body_vertices, conformed=v.copy(),
+            velocities=np.zeros_like(v), binding=first.binding,
+        )
+
+
+def bind_pieces(mesh: MeshLike, body_rest: MeshLike, order: list[int] | None = None, *,
+                layer_clearance: float = 0.001, **options: Any) -> PiecesBinding:
+    """Treat the connected pieces of ``mesh`` as layers, inner → outer by their mean rest
+    distance to the body (or the given ``order`` of piece indices, pieces numbered by their
+    lowest vertex index)."""
+    return PiecesBinding(as_mesh(mesh, "garment"), as_mesh(body_rest, "rest body"), order,
+                         options, layer_clearance)

@@ -1,0 +1,218 @@
+"""The ``redress`` command line: outputs, reports and one-line errors without partial files."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pygltflib
+import pytest
+import redress
+from redress.cli import main
+from redress.io import read_frames, read_mesh, read_pc2, write_mesh
+
+DATA = Path(redress.__file__).parent / "data" / "female"
+GARMENT, REST, RUN = (DATA / f"{n}.obj" for n in ("female_sportsuit01", "rest", "run01"))
+FAST = ["--drape-steps", "0"]
+
+
+def _dress_args(out: Path, garment: Path = GARMENT, posed: Path = RUN, rest: Path = REST):
+    return ["dress", "--garment", str(garment), "--body-rest", str(rest),
+            "--body-posed", str(posed), "--output", str(out)]
+
+
+def _one_error_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith("redress: error: ")
+    return err[0]
+
+
+def test_dress_default_options_keeps_topology_and_uvs(tmp_path: Path, capsys) -> None:
+    out, rep = tmp_path / "out.obj", tmp_path / "r.json"
+    assert main(_dress_args(out) + ["--report", str(rep)]) == 0
+    text, src = out.read_text(), GARMENT.read_text()
+    for kw in ("v ", "vt ", "f "):
+        assert sum(ln.startswith(kw) for ln in text.splitlines()) == \
+            sum(ln.startswith(kw) for ln in src.splitlines()), kw
+    g, o = read_mesh(GARMENT), read_mesh(out)
+    assert np.array_equal(g.faces, o.faces) and np.array_equal(g.face_texcoords, o.face_texcoords)
+    data = json.loads(rep.read_text())
+    assert data["timings_ms"]["dress"] > 0 and "total" in data["timings_ms"]["core"]
+    assert data["garment"] == "female_sportsuit01" and data["pose"] == "run01"
+    assert {"inside", "crossing_edges", "stretch_p99", "clearance_error_mm"} <= set(
+        data["figures"])
+    assert "moved" in data["repair"] and "inside" in data["report"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.obj", "r.json"]  # no temp left
+
+
+def _bad_garment(tmp_path: Path, kind: str) -> Path:
+    p = tmp_path / f"{kind}.obj"
+    lines = GARMENT.read_text().splitlines()
+    if kind == "garbage":
+        p.write_text("this is not an obj file\n\x00\x01 garbage\n")
+    elif kind == "nan":
+        i = next(k for k, ln in enumerate(lines) if ln.startswith("v "))
+        lines[i] = "v nan 0.1 0.2"
+        p.write_text("\n".join(lines) + "\n")
+    elif kind == "empty":
+        p.write_text("")
+    elif kind == "past":
+        lines.append("f 1 2 999999")
+        p.write_text("\n".join(lines) + "\n")
+    return p
+
+
+@pytest.mark.parametrize("kind", ["missing", "garbage", "nan", "empty", "past", "mismatch"])
+def test_bad_input_one_line_no_output(tmp_path: Path, capsys, kind: str) -> None:
+    out = tmp_path / "out" / "dressed.obj"
+    garment, posed = GARMENT, RUN
+    if kind == "missing":
+        garment = tmp_path / "nope.obj"
+    elif kind == "mismatch":  # posed body with its last vertex (and faces using it) removed
+        body = read_mesh(RUN)
+        n = len(body.vertices) - 1
+        posed = tmp_path / "posed.obj"
+        write_mesh(posed, body.vertices[:n], faces=body.faces[(body.faces < n).all(axis=1)])
+    else:
+        garment = _bad_garment(tmp_path, kind)
+    rc = main(_dress_args(out, garment, posed) + ["--report", str(tmp_path / "r.json")] + FAST)
+    assert rc == 2
+    line = _one_error_line(capsys)
+    if kind == "mismatch":
+        assert "vertices" in line
+    assert not out.exists() and not (tmp_path / "r.json").exists()
+    assert not out.parent.exists() or not any(out.parent.iterdir())
+
+
+def test_usage_errors_are_one_line(tmp_path: Path, capsys) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["dress", "--garment", str(GARMENT)])
+    assert exc.value.code == 2
+    _one_error_line(capsys)
+    rc = main(_dress_args(tmp_path / "a.obj") + ["--output", str(tmp_path / "b.obj")])
+    assert rc == 2 and "--output" in _one_error_line(capsys)
+
+
+@pytest.mark.parametrize("argv", [[], ["dress"], ["report"], ["sequence"], ["demo"]])
+def test_help_exits_zero(argv: list[str], capsys) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--help"])
+    assert exc.value.code == 0
+    assert "usage: redress" in capsys.readouterr().out
+
+
+def test_python_m_redress_help() -> None:
+    proc = subprocess.run([sys.executable, "-m", "redress", "--help"], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 0 and "sequence" in proc.stdout
+
+
+@pytest.fixture(scope="module")
+def frames_npz(tmp_path_factory) -> Path:
+    rest, run = read_mesh(REST).vertices, read_mesh(RUN).vertices
+    p = tmp_path_factory.mktemp("frames") / "body.npz"
+    np.savez(p, vertices=np.stack([rest, 0.5 * (rest + run), run]))
+    return p
+
+
+def _sequence_args(frames: Path, out: Path, report: Path | None = None) -> list[str]:
+    args = ["sequence", "--garment", str(GARMENT), "--body-rest", str(REST),
+            "--frames", str(frames), "--output", str(out), "--quiet", *FAST]
+    return args + (["--report", str(report)] if report else [])
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".pc2", ".glb"])
+def test_sequence_formats(tmp_path: Path, frames_npz: Path, suffix: str) -> None:
+    out, rep = tmp_path / f"garment{suffix}", tmp_path / "seq.json"
+    assert main(_sequence_args(frames_npz, out, rep)) == 0
+    n = len(read_mesh(GARMENT).vertices)
+    if suffix == ".npz":
+        frames = read_frames(out)
+        assert len(frames) == 3 and frames[2].shape == (n, 3)
+    elif suffix == ".pc2":
+        assert read_pc2(out).shape == (3, n, 3)
+    else:
+        g = pygltflib.GLTF2.load(str(out))
+        assert len(g.meshes[0].primitives[0].targets) == 2  # frames after the base
+        assert g.accessors[g.meshes[0].primitives[0].attributes.POSITION].count == n
+    data = json.loads(rep.read_text())
+    assert data["n_frames"] == 3 and not data["interrupted"]
+    assert data["per_frame"][0]["temporal_p99_mm"] is None
+    assert all(f["temporal_p99_mm"] >= 0 for f in data["per_frame"][1:])
+    assert data["summary"]["frames"] == 3 and "inside" in data["summary"]
+
+
+def test_sequence_interrupt_keeps_frames_done(tmp_path: Path, frames_npz: Path,
+                                              monkeypatch) -> None:
+    from redress import quality
+
+    real, calls = quality.figures, []
+
+    def figures(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(quality, "figures", figures)
+    out, rep = tmp_path / "g.npz", tmp_path / "seq.json"
+    assert main(_sequence_args(frames_npz, out, rep)) == 130
+    assert len(read_frames(out)) == 2
+    assert json.loads(rep.read_text())["interrupted"] is True
+
+
+def _images_exist(html: Path) -> list[str]:
+    srcs = re.findall(r'src="([^"]+)"', html.read_text())
+    assert srcs and all((html.parent / s).is_file() for s in srcs)
+    return srcs
+
+
+def test_report_and_compare(tmp_path: Path) -> None:
+    ours, other = tmp_path / "ours.obj", tmp_path / "other.obj"
+    assert main(_dress_args(ours) + FAST) == 0
+    garment = read_mesh(GARMENT)  # 'other tool': the rest garment, unmoved
+    write_mesh(other, garment.vertices, template=garment)
+    common = ["--garment", str(GARMENT), "--body-rest", str(REST), "--body-posed", str(RUN)]
+    rdir = tmp_path / "rep"
+    assert main(["report", *common, "--result", str(ours), "--out", str(rdir),
+                 "--self-contact", str(DATA / "run01_selfcontact.npy")]) == 0
+    assert len(_images_exist(rdir / "report.html")) == 3
+    assert "inside" in json.loads((rdir / "figures.json").read_text())["figures"]["ours"]
+    cdir = tmp_path / "cmp"
+    assert main(["report", *common, "--compare", str(ours), str(other), "--labels", "redress",
+                 "makehuman", "--out", str(cdir)]) == 0
+    _images_exist(cdir / "report.html")
+    figs = json.loads((cdir / "figures.json").read_text())["figures"]
+    assert figs["makehuman"]["stretch_max"] == 0.0
+    assert figs["makehuman"]["inside"] > figs["redress"]["inside"]
+
+
+@pytest.mark.skipif(importlib.util.find_spec("redress.layers") is None,
+                    reason="redress.layers (multi-layer / piece binding) is not written yet")
+def test_dress_layers_and_pieces(tmp_path: Path) -> None:
+    oa, ob, op = (tmp_path / n for n in ("a.obj", "b.obj", "p.obj"))
+    args = _dress_args(oa) + ["--garment", str(GARMENT), "--output", str(ob)] + FAST
+    assert main(args + ["--report", str(tmp_path / "l.json")]) == 0
+    n = len(read_mesh(GARMENT).vertices)
+    assert len(read_mesh(oa).vertices) == n == len(read_mesh(ob).vertices)
+    assert len(json.loads((tmp_path / "l.json").read_text())["layers"]) == 2
+    assert main(_dress_args(op) + ["--split-pieces"] + FAST) == 0
+    assert np.array_equal(read_mesh(op).faces, read_mesh(GARMENT).faces)
+
+
+def test_demo_quick(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--quick"]) == 0
+    table = capsys.readouterr().out
+    for stem in ("female_sportsuit01__run01", "male_casualsuit03__run01"):
+        assert stem.split("__")[0] in table
+        assert (out / f"{stem}.obj").is_file()
+        assert "figures" in json.loads((out / f"{stem}.json").read_text())
+    assert len(_images_exist(out / "report.html")) == 6
+    assert "report:" in table
