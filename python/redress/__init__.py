@@ -3,7 +3,7 @@
 Fast (milliseconds), penetration-free and size-keeping; after Zhong (2008).
 """
 
-from .api import Binding, DressResult, MeshLike, as_mesh, bind, dress
+from .api import Binding, DressResult, MeshLike, as_mesh, bind, dress, drape, position_adjust
 from .errors import (
     InvalidMeshError,
     InvalidOptionError,
@@ -28,6 +28,8 @@ __all__ = [
     "as_mesh",
     "bind",
     "dress",
+    "drape",
+    "position_adjust",
     "read_mesh",
     "write_mesh",
     "__version__",

@@ -10,7 +10,6 @@ from __future__ import annotations
 import os
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Union
 
 import numpy as np
@@ -19,7 +18,9 @@ from . import _core
 from .errors import InvalidMeshError, MeshMismatchError, from_core
 from .io.mesh import MeshData, read_mesh
 
-__all__ = ["MeshLike", "Binding", "DressResult", "bind", "dress", "as_mesh"]
+__all__ = [
+    "MeshLike", "Binding", "DressResult", "bind", "dress", "as_mesh", "position_adjust", "drape",
+]
 
 MeshLike = Union[str, os.PathLike, MeshData, "trimesh.Trimesh", tuple]  # noqa: F821
 
@@ -253,5 +254,52 @@ def dress(garment: MeshLike, body_rest: MeshLike, body_posed: MeshLike, **option
     return bind(garment, body_rest, **bind_opts).dress(body_posed, **dress_opts)
 
 
-def _path_name(p: Any) -> str:
-    return Path(p).stem if isinstance(p, (str, os.PathLike)) else "mesh"
+def position_adjust(
+    vertices: np.ndarray, rest_vertices: np.ndarray, faces: np.ndarray, *,
+    threshold: float = 0.01, max_passes: int = 200, omega: float = 1.5,
+    pinned: np.ndarray | None = None,
+) -> tuple[np.ndarray, dict[str, Any]]:
+    """Provot position adjustment of ``vertices (n, 3)`` so every edge of ``faces`` stays
+    within ``±threshold`` of its length in ``rest_vertices (n, 3)``.
+
+    Gauss–Seidel passes with over-relaxation ``omega`` until converged or ``max_passes``;
+    ``pinned (n,) bool`` vertices do not move. Returns the new vertices and a dict with
+    ``passes``, ``residual`` (largest strain beyond the band) and ``violations``.
+    """
+    rest = as_mesh((rest_vertices, faces), "rest garment")
+    x = _points(vertices, "vertices")
+    if x.shape != rest.vertices.shape:
+        raise MeshMismatchError(f"vertices {x.shape} and rest vertices {rest.vertices.shape} differ")
+    f = rest.faces
+    e = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1), axis=0)
+    l0 = np.linalg.norm(rest.vertices[e[:, 1]] - rest.vertices[e[:, 0]], axis=1)
+    w = np.ones(len(x)) if pinned is None else (~np.asarray(pinned, dtype=bool)).astype(np.float64)
+    out, rep = _call(_core.position_adjust, x, np.ascontiguousarray(e, dtype=np.int64),
+                     np.ascontiguousarray(l0), w, threshold, max_passes, omega)
+    return out, dict(rep)
+
+
+def drape(
+    result: DressResult, *, steps: int = 5, **options: Any
+) -> DressResult:
+    """Run ``steps`` more drape steps on a dressed result against its posed body.
+
+    Options are the drape options of :meth:`Binding.dress` (``fabric``, ``dt``,
+    ``density``, stiffnesses, ``damping``, ``gravity``, ``friction``, ``cg_iterations``,
+    ``cg_tolerance``, ``strain_passes``, ``clearance``, ``threshold``). Pinched vertices
+    stay. Returns a new :class:`DressResult` whose report holds the drape figures.
+    """
+    b = result.binding
+    opts = {"drape_steps": steps, **options}
+    x, v, rep = _call(
+        _core.drape, b.rest_vertices, b.faces, np.ascontiguousarray(result.vertices),
+        np.ascontiguousarray(result.velocities), result.body_vertices, b.body_rest.faces,
+        np.ascontiguousarray(result.pinched), opts,
+    )
+    report = dict(result.report)
+    report.update({f"drape_{k}": val for k, val in rep.items()})
+    return DressResult(
+        vertices=x, faces=result.faces, pinched=result.pinched, timings_ms=dict(result.timings_ms),
+        report=report, body_vertices=result.body_vertices, conformed=result.conformed,
+        velocities=v, binding=b,
+    )

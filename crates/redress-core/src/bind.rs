@@ -5,7 +5,8 @@
 use crate::error::{Error, Result};
 use crate::mesh::{edge_lengths, unique_edges, validate, vertex_adjacency, TriMesh};
 use crate::position_adjust::{position_adjust, AdjustOptions, Springs};
-use crate::recover::signed_hits;
+use crate::collider::{stack, Colliders};
+use crate::recover::recover_layer_edges;
 use crate::surface::Surface;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -79,6 +80,12 @@ pub struct RepairReport {
 pub struct Binding {
     /// The rest body.
     pub body: Surface,
+    /// Open garment layers worn under this one, inner to outer, at rest (their bound
+    /// positions); empty for a single garment.
+    pub layers: Vec<Surface>,
+    /// With layers: body and layers stacked into one mesh, which the distance map refers
+    /// to (an anchor may be on the body or on a layer). `None` without layers.
+    pub stacked: Option<Surface>,
     /// Garment triangles `(m, 3)`.
     pub faces: Vec<[u32; 3]>,
     /// The garment as given `(n, 3)`, metres: the reference for rest lengths and stretch.
@@ -100,8 +107,18 @@ pub struct Binding {
 impl Binding {
     /// Bind `garment` to `body` (its rest pose).
     pub fn new(garment: TriMesh, body: TriMesh, options: BindOptions) -> Result<Self> {
+        Self::new_layered(garment, body, Vec::new(), options)
+    }
+
+    /// Bind `garment` over `layers` (open garment surfaces at rest, inner to outer, each
+    /// oriented outward) on `body`: the rest repair keeps it outside the body and every
+    /// layer; the distance map refers to the closest point of body and layers together.
+    pub fn new_layered(garment: TriMesh, body: TriMesh, layers: Vec<TriMesh>, options: BindOptions) -> Result<Self> {
         check_options(&options)?;
         let body = Surface::new(body);
+        let layers: Vec<Surface> = layers.into_iter().map(Surface::new).collect();
+        let stacked = (!layers.is_empty()).then(|| Surface::new(stack(&body, &layers)));
+        let col = Colliders::new(&body, &layers);
         let edges = unique_edges(&garment.faces);
         let rest_len = edge_lengths(&garment.positions, &edges);
         let springs = Springs { edges, rest: rest_len };
@@ -112,7 +129,35 @@ impl Binding {
             (garment.positions.clone(), RepairReport::default())
         };
         let anchors = distance_map(&body, &bound, options.anchor);
-        Ok(Self { body, faces: garment.faces, rest: garment.positions, bound, springs, adjacency, anchors, repair, options })
+        let mut b = Self { body, faces: garment.faces, rest: garment.positions, bound, springs, adjacency, anchors, repair, options };
+        if options.repair {
+            b.settle()?;
+        }
+        Ok(b)
+    }
+
+    /// Make the bound garment a fixed point of dressing at rest: run the adjustment and
+    /// recovery rounds once on the rest body and bind again to the result, so dressing the
+    /// rest pose changes nothing a person could see.
+    fn settle(&mut self) -> Result<()> {
+        let opt = crate::dress::DressOptions {
+            clearance: self.options.clearance,
+            threshold: self.options.threshold,
+            drape: crate::drape::DrapeOptions { steps: 0, ..Default::default() },
+            ..Default::default()
+        };
+        let mut state = self.state();
+        let rest_body = self.body.mesh.positions.clone();
+        let out = self.dress(&rest_body, &opt, &mut state)?;
+        let moves = out.vertices.iter().zip(&self.rest).map(|(a, b)| (*a - *b).length());
+        let moved: Vec<f64> = moves.clone().filter(|&d| d > 1e-5).collect();
+        self.repair.moved = moved.len();
+        self.repair.mean_move = if moved.is_empty() { 0.0 } else { moved.iter().sum::<f64>() / moved.len() as f64 };
+        self.repair.max_move = moves.fold(0.0, f64::max);
+        self.repair.inside_after = out.report.inside;
+        self.bound = out.vertices;
+        self.anchors = distance_map(&self.body, &self.bound, self.options.anchor);
+        Ok(())
     }
 
     /// Number of garment vertices.
@@ -172,7 +217,7 @@ pub fn distance_map(body: &Surface, x: &[DVec3], rule: AnchorRule) -> Vec<Anchor
 /// neighbourhood (Laplacian smoothing of the displacement field) so no cusp remains, then
 /// hold the springs with position adjustment; repeat until every vertex is outside.
 fn repair_rest(
-    body: &Surface,
+    col: Colliders<'_>,
     x0: &[DVec3],
     springs: &Springs,
     adjacency: &(Vec<u32>, Vec<u32>),
@@ -180,13 +225,13 @@ fn repair_rest(
 ) -> (Vec<DVec3>, RepairReport) {
     let n = x0.len();
     let mut x = x0.to_vec();
-    let mut hints = vec![0u32; n];
+    let mut hints = vec![0u32; n * col.count()];
     let tol = opt.clearance * 1e-3;
     let mut report = RepairReport::default();
     let weight = vec![1.0; n];
     let pa = AdjustOptions { threshold: opt.threshold, max_passes: 20, ..Default::default() };
     for it in 0..opt.repair_iterations {
-        let hits = signed_hits(body, &x, &mut hints);
+        let hits = col.hits(&x, &mut hints, opt.clearance);
         if it == 0 {
             report.inside_before = hits.iter().filter(|h| h.distance < 0.0).count();
             report.within_clearance_before = hits.iter().filter(|h| h.distance < opt.clearance - tol).count();
@@ -198,6 +243,10 @@ fn repair_rest(
                 pushed += 1;
             }
         }
+        if !col.layers.is_empty() {
+            let all = col.all_hits(&x, &mut hints);
+            pushed += recover_layer_edges(col, &mut x, &springs.edges, &all, &vec![false; n], opt.clearance);
+        }
         report.iterations = it + 1;
         if pushed == 0 {
             break;
@@ -208,7 +257,7 @@ fn repair_rest(
             position_adjust(&mut x, springs, &weight, &pa);
         }
     }
-    let hits = signed_hits(body, &x, &mut hints);
+    let hits = col.hits(&x, &mut hints, 0.0);
     report.inside_after = hits.iter().filter(|h| h.distance < 0.0).count();
     let moves: Vec<f64> = x.iter().zip(x0).map(|(a, b)| (*a - *b).length()).collect();
     let moved: Vec<f64> = moves.iter().copied().filter(|&d| d > 1e-5).collect();

@@ -6,6 +6,7 @@ use crate::error::{Error, Result};
 use crate::mesh::edge_triangles;
 use crate::pcg::{pcg, BlockMatrix};
 use crate::position_adjust::{position_adjust_in, AdjustOptions, Plane, Springs};
+use crate::collider::Colliders;
 use crate::surface::Surface;
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
@@ -50,7 +51,7 @@ impl DrapeOptions {
     pub fn woven() -> Self {
         Self {
             steps: 5,
-            dt: 1.0 / 60.0,
+            dt: 1.0 / 240.0,
             density: 0.15,
             stretch_stiffness: 400.0,
             shear_stiffness: 40.0,
@@ -238,6 +239,22 @@ pub fn drape(
     threshold: f64,
     opt: &DrapeOptions,
 ) -> DrapeReport {
+    drape_in(model, Colliders::body(body), x, v, hints, pinned, clearance, threshold, opt)
+}
+
+/// [`drape`] against the body and layers of `col`; `hints` `(n, S)`.
+#[allow(clippy::too_many_arguments)]
+pub fn drape_in(
+    model: &mut DrapeModel,
+    col: Colliders<'_>,
+    x: &mut [DVec3],
+    v: &mut [DVec3],
+    hints: &mut [u32],
+    pinned: &[bool],
+    clearance: f64,
+    threshold: f64,
+    opt: &DrapeOptions,
+) -> DrapeReport {
     let n = x.len();
     let h = opt.dt;
     let g = DVec3::from_array(opt.gravity);
@@ -255,7 +272,7 @@ pub fn drape(
         for i in 0..n {
             v[i] = if pinned[i] { DVec3::ZERO } else { v[i] + dv[i] };
         }
-        let contacts = respond(model, body, x, v, hints, pinned, clearance, threshold, h, opt);
+        let contacts = respond(model, col, x, v, hints, pinned, clearance, threshold, h, opt);
         report.steps += 1;
         report.cg_iterations.push(cg.iterations);
         report.cg_residuals.push(cg.relative_residual);
@@ -332,7 +349,7 @@ fn assemble(
 #[allow(clippy::too_many_arguments)]
 fn respond(
     model: &DrapeModel,
-    body: &Surface,
+    col: Colliders<'_>,
     x: &mut [DVec3],
     v: &mut [DVec3],
     hints: &mut [u32],
@@ -349,16 +366,22 @@ fn respond(
     let mut normal = vec![None; n];
     let mut contacts = 0;
     // Strain control within the body's collision planes, then the exact collision response.
-    let near: Vec<_> = p.par_iter().zip(hints.par_iter()).map(|(&q, &t)| body.signed_closest(q, Some(t))).collect();
+    let near = col.hits(&p, hints, clearance);
     let planes: Vec<Option<Plane>> = near
         .iter()
         .zip(pinned)
         .map(|(h, &pin)| (!pin && h.distance < 0.03).then_some(Plane { point: h.hit.point, normal: h.normal, offset: clearance }))
         .collect();
     position_adjust_in(&mut p, &model.edges, &weight, &pa, &planes);
-    let hits: Vec<_> = p.par_iter().zip(near.par_iter()).map(|(&q, h)| body.signed_closest(q, Some(h.hit.tri))).collect();
+    let hits: Vec<_> = if col.layers.is_empty() {
+        p.par_iter().zip(near.par_iter()).map(|(&q, h)| col.body.signed_closest(q, Some(h.hit.tri))).collect()
+    } else {
+        col.hits(&p, hints, clearance)
+    };
     for i in 0..n {
-        hints[i] = hits[i].hit.tri;
+        if col.layers.is_empty() {
+            hints[i] = hits[i].hit.tri;
+        }
         if pinned[i] {
             continue;
         }

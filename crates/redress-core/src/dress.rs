@@ -3,10 +3,11 @@
 
 use crate::bind::Binding;
 use crate::conform::{conform, pin_point, RotationRule};
-use crate::drape::{drape, DrapeModel, DrapeOptions, DrapeReport};
+use crate::drape::{drape_in, DrapeModel, DrapeOptions, DrapeReport};
 use crate::error::{Error, Result};
 use crate::position_adjust::{position_adjust_in, AdjustOptions, Plane};
-use crate::recover::{recover_edges, recover_vertices, signed_hits};
+use crate::collider::Colliders;
+use crate::recover::{recover_edges, recover_layer_edges, recover_vertices_in};
 use crate::stretch::{percentile, stretch};
 use crate::surface::Surface;
 use glam::DVec3;
@@ -96,7 +97,11 @@ pub struct DressOutput {
 pub struct DressState {
     /// The body in the current pose.
     pub body: Surface,
-    /// Per garment vertex, the body triangle last found closest.
+    /// The layers under the garment in the current pose (empty for a single garment).
+    pub layers: Vec<Surface>,
+    /// Body and layers stacked, in the current pose (with layers only).
+    pub stacked: Option<Surface>,
+    /// Per garment vertex and surface `(n, S)`, the triangle last found closest.
     pub hints: Vec<u32>,
     /// The drape model (springs, masses), built on first use.
     pub drape: Option<DrapeModel>,
@@ -116,7 +121,14 @@ pub struct WarmStart<'a> {
 impl Binding {
     /// Fresh scratch for dressing this binding.
     pub fn state(&self) -> DressState {
-        DressState { body: self.body.clone(), hints: self.anchors.iter().map(|a| a.tri).collect(), drape: None }
+        let s = 1 + self.layers.len();
+        let nb = self.body.mesh.faces.len() as u32;
+        let hints = self
+            .anchors
+            .iter()
+            .flat_map(|a| (0..s).map(move |k| if k == 0 && a.tri < nb { a.tri } else { 0 }))
+            .collect();
+        DressState { body: self.body.clone(), layers: self.layers.clone(), stacked: self.stacked.clone(), hints, drape: None }
     }
 
     /// Dress the posed body `posed` `(nb, 3)` (same topology as the rest body).
@@ -132,14 +144,49 @@ impl Binding {
         state: &mut DressState,
         warm: Option<WarmStart<'_>>,
     ) -> Result<(DressOutput, Vec<DVec3>)> {
+        self.dress_layered(posed, &[], opt, state, warm)
+    }
+
+    /// [`Binding::dress_warm`] over posed layers: `layers[k]` `(n_k, 3)` is layer `k` (as
+    /// bound, inner to outer) dressed on the same pose.
+    pub fn dress_layered(
+        &self,
+        posed: &[DVec3],
+        layers: &[&[DVec3]],
+        opt: &DressOptions,
+        state: &mut DressState,
+        warm: Option<WarmStart<'_>>,
+    ) -> Result<(DressOutput, Vec<DVec3>)> {
         check_options(opt)?;
         let t_total = Instant::now();
+        if layers.len() != self.layers.len() {
+            return Err(Error::Mismatch(format!(
+                "the garment was bound over {} layers but {} posed layers were given",
+                self.layers.len(),
+                layers.len()
+            )));
+        }
         state.body.set_positions(posed, "posed body")?;
+        for (k, (l, p)) in state.layers.iter_mut().zip(layers).enumerate() {
+            l.set_positions(p, &format!("posed layer {k}"))?;
+        }
+        if let Some(st) = state.stacked.as_mut() {
+            let mut all = posed.to_vec();
+            for p in layers {
+                all.extend_from_slice(p);
+            }
+            st.set_positions(&all, "posed layers")?;
+        }
         let body = &state.body;
+        let col = Colliders::new(body, &state.layers);
+        let anchor = state.stacked.as_ref().unwrap_or(body);
         let n = self.len();
+        if state.hints.len() != n * col.count() {
+            state.hints = vec![0; n * col.count()];
+        }
 
         let t = Instant::now();
-        let conformed = conform(body, &self.anchors, opt.rotation);
+        let conformed = conform(anchor, &self.anchors, opt.rotation);
         let mut x = match warm {
             // Carry the previous frame's correction over the conformed pose.
             Some(w) if w.vertices.len() == n && w.conformed.len() == n => {
@@ -150,13 +197,13 @@ impl Binding {
         let t_conform = ms(t);
 
         let mut pinned = vec![false; n];
-        let pin = |i: usize| pin_point(body, &self.anchors[i], opt.rotation, opt.clearance);
+        let pin = |i: usize| pin_point(anchor, &self.anchors[i], opt.rotation, opt.clearance);
         let pa = AdjustOptions { threshold: opt.threshold, max_passes: opt.adjust_passes, omega: opt.omega, tolerance: 1e-4 };
         let mut report = DressReport::default();
         let hints = &mut state.hints;
         let mut t_pa = 0.0;
         let mut t_rec = 0.0;
-        let ctx = Rounds { binding: self, body, opt, pa: &pa, pin: &pin };
+        let ctx = Rounds { binding: self, col, opt, pa: &pa, pin: &pin };
         ctx.run(&mut x, hints, &mut pinned, opt.rounds, &mut report, &mut t_pa, &mut t_rec);
 
         let t = Instant::now();
@@ -166,13 +213,13 @@ impl Binding {
         };
         if opt.drape.steps > 0 {
             let model = state.drape.get_or_insert_with(|| DrapeModel::new(&self.rest, &self.faces, &self.springs));
-            report.drape = drape(model, body, &mut x, &mut velocities, hints, &pinned, opt.clearance, opt.threshold, &opt.drape);
+            report.drape = drape_in(model, col, &mut x, &mut velocities, hints, &pinned, opt.clearance, opt.threshold, &opt.drape);
             // The drape keeps vertices out; one more round keeps edges out too.
             ctx.run(&mut x, hints, &mut pinned, 1, &mut report, &mut t_pa, &mut t_rec);
         }
         let t_drape = ms(t);
 
-        let hits = signed_hits(body, &x, hints);
+        let hits = col.hits(&x, hints, 0.0);
         report.pinched = pinned.iter().filter(|&&p| p).count();
         report.inside = hits.iter().zip(&pinned).filter(|(h, &p)| !p && h.distance < 0.0).count();
         report.min_distance =
@@ -191,10 +238,11 @@ impl Binding {
     }
 }
 
-/// Half-spaces from the body's closest points for every free vertex near the body.
-fn collision_planes(body: &Surface, x: &[DVec3], hints: &mut [u32], pinned: &[bool], clearance: f64) -> Vec<Option<Plane>> {
+/// Half-spaces from the closest points (body, or the layer that decides) for every free
+/// vertex near them.
+fn collision_planes(col: Colliders<'_>, x: &[DVec3], hints: &mut [u32], pinned: &[bool], clearance: f64) -> Vec<Option<Plane>> {
     const REACH: f64 = 0.03;
-    signed_hits(body, x, hints)
+    col.hits(x, hints, clearance)
         .iter()
         .zip(pinned)
         .map(|(h, &p)| {
@@ -206,7 +254,7 @@ fn collision_planes(body: &Surface, x: &[DVec3], hints: &mut [u32], pinned: &[bo
 /// The adjustment/recovery rounds of one dress call.
 struct Rounds<'a> {
     binding: &'a Binding,
-    body: &'a Surface,
+    col: Colliders<'a>,
     opt: &'a DressOptions,
     pa: &'a AdjustOptions,
     pin: &'a (dyn Fn(usize) -> DVec3 + Sync),
@@ -226,22 +274,28 @@ impl Rounds<'_> {
         t_pa: &mut f64,
         t_rec: &mut f64,
     ) {
-        let (body, opt, springs) = (self.body, self.opt, &self.binding.springs);
+        let (col, opt, springs) = (self.col, self.opt, &self.binding.springs);
+        let s = col.count();
         for _ in 0..rounds {
             let t = Instant::now();
             let weight: Vec<f64> = pinned.iter().map(|&p| if p { 0.0 } else { 1.0 }).collect();
-            let planes = collision_planes(body, x, hints, pinned, opt.clearance);
+            let planes = collision_planes(col, x, hints, pinned, opt.clearance);
             let r = position_adjust_in(x, springs, &weight, self.pa, &planes);
             report.adjust_passes += r.passes;
             report.adjust_residual = r.residual;
             *t_pa += ms(t);
 
             let t = Instant::now();
-            let c = recover_vertices(body, x, hints, pinned, opt.clearance, self.pin);
+            let c = recover_vertices_in(col, x, hints, pinned, opt.clearance, self.pin);
             let mut edges = 0;
             if opt.edge_recovery {
-                let d: Vec<f64> = signed_hits(body, x, hints).iter().map(|h| h.distance).collect();
-                edges = recover_edges(body, x, &springs.edges, &d, pinned, opt.clearance);
+                let all = col.all_hits(x, hints);
+                let d: Vec<f64> = all.iter().step_by(s).map(|h| h.distance).collect();
+                edges = recover_edges(col.body, x, &springs.edges, &d, pinned, opt.clearance);
+                if s > 1 {
+                    let all = col.all_hits(x, hints);
+                    edges += recover_layer_edges(col, x, &springs.edges, &all, pinned, opt.clearance);
+                }
             }
             *t_rec += ms(t);
             report.recovered_vertices += c.vertices;
@@ -252,7 +306,7 @@ impl Rounds<'_> {
             }
         }
         let t = Instant::now();
-        let c = recover_vertices(body, x, hints, pinned, opt.clearance, self.pin);
+        let c = recover_vertices_in(col, x, hints, pinned, opt.clearance, self.pin);
         report.recovered_vertices += c.vertices;
         *t_rec += ms(t);
     }

@@ -9,6 +9,7 @@
 
 pub mod bind;
 pub mod bvh;
+pub mod collider;
 pub mod conform;
 pub mod dress;
 pub mod drape;

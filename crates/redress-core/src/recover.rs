@@ -4,6 +4,7 @@
 //! Inside/outside comes from the pseudo-normal of the closest feature (see
 //! [`crate::pseudo_normals`]), which holds in armpits, crotch and bent elbows.
 
+use crate::collider::Colliders;
 use crate::surface::{SignedHit, Surface};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -48,8 +49,24 @@ pub fn recover_vertices(
     clearance: f64,
     pin_target: PinTargets<'_>,
 ) -> RecoverCount {
-    let hits = signed_hits(surface, x, hints);
+    recover_vertices_in(Colliders::body(surface), x, hints, pinned, clearance, pin_target)
+}
+
+/// [`recover_vertices`] against every surface of `col`: each vertex is pushed out of the
+/// outermost surface it violates, again (a push out of one can violate another) up to
+/// twice per layer; one still inside something after that is pinned. `hints` `(n, S)`.
+pub fn recover_vertices_in(
+    col: Colliders<'_>,
+    x: &mut [DVec3],
+    hints: &mut [u32],
+    pinned: &mut [bool],
+    clearance: f64,
+    pin_target: PinTargets<'_>,
+) -> RecoverCount {
+    let s = col.count();
+    let hits = col.hits(x, hints, clearance);
     let tol = clearance * 1e-3;
+    let hints: &[u32] = hints;
     let moves: Vec<Option<(DVec3, bool)>> = (0..x.len())
         .into_par_iter()
         .map(|i| {
@@ -57,8 +74,16 @@ pub fn recover_vertices(
             if pinned[i] || h.distance >= clearance - tol {
                 return None;
             }
-            let target = h.hit.point + h.normal * clearance;
-            let again = surface.signed_closest(target, Some(h.hit.tri));
+            let hint = &hints[i * s..(i + 1) * s];
+            let mut target = h.hit.point + h.normal * clearance;
+            for _ in 0..2 * col.layers.len() {
+                let again = col.closest(target, hint, clearance);
+                if again.distance >= clearance - tol {
+                    break;
+                }
+                target = again.hit.point + again.normal * clearance;
+            }
+            let again = if s == 1 { col.body.signed_closest(target, Some(h.hit.tri)) } else { col.closest(target, hint, 0.0) };
             if again.distance < 0.0 {
                 Some((pin_target(i), true))
             } else {
@@ -119,6 +144,83 @@ pub fn recover_edges(
                 acc[v as usize].0 += p;
                 acc[v as usize].1 += 1;
             }
+        }
+    }
+    for (xi, (p, c)) in x.iter_mut().zip(acc) {
+        if c > 0 {
+            *xi += p / c as f64;
+        }
+    }
+    count
+}
+
+/// Edges that cross a layer of `col`. An edge with its ends on both sides (an odd number
+/// of crossings) has the end behind the layer put in front of it, `clearance` along the
+/// crossed triangle's normal; an edge with both ends in front that passes through a fold
+/// is pushed out like a body crossing. `hits` `(n, S)` are the vertices' hits on every
+/// surface (from [`Colliders::all_hits`], to skip edges that cannot cross).
+pub fn recover_layer_edges(
+    col: Colliders<'_>,
+    x: &mut [DVec3],
+    edges: &[[u32; 2]],
+    hits: &[SignedHit],
+    pinned: &[bool],
+    clearance: f64,
+) -> usize {
+    let s = col.count();
+    if s == 1 {
+        return 0;
+    }
+    let pushes: Vec<[Option<(u32, DVec3)>; 2]> = edges
+        .par_iter()
+        .map_init(Vec::new, |buf, e| {
+            let (i, j) = (e[0] as usize, e[1] as usize);
+            let mut out = [None, None];
+            if pinned[i] || pinned[j] {
+                return out;
+            }
+            // The outermost crossed layer decides.
+            for k in (1..s).rev() {
+                let (a, b) = (x[i], x[j]);
+                let len = (b - a).length();
+                if hits[i * s + k].distance.abs() + hits[j * s + k].distance.abs() > len {
+                    continue;
+                }
+                let layer = col.surface(k);
+                layer.bvh.segment_hits_tri(&layer.mesh, a, b, buf);
+                if buf.is_empty() {
+                    continue;
+                }
+                let d = b - a;
+                if buf.len() % 2 == 1 {
+                    let &(t, tri) = buf.iter().min_by(|p, q| p.0.total_cmp(&q.0)).unwrap();
+                    let n = layer.normals.face[tri as usize];
+                    let c = a + d * t;
+                    let (v, p) = if d.dot(n) > 0.0 { (i, a) } else { (j, b) };
+                    out[0] = Some((v as u32, c + n * clearance - p));
+                } else {
+                    let (lo, hi) = buf.iter().fold((1.0f64, 0.0f64), |(lo, hi), &(t, _)| (lo.min(t), hi.max(t)));
+                    let mid = a + d * (0.5 * (lo + hi));
+                    let h = col.closest_on(k, mid, Some(buf[0].1));
+                    if h.distance < clearance {
+                        let p = h.hit.point + h.normal * clearance - mid;
+                        out = [Some((i as u32, p)), Some((j as u32, p))];
+                    }
+                }
+                break;
+            }
+            out
+        })
+        .collect();
+    let mut acc = vec![(DVec3::ZERO, 0u32); x.len()];
+    let mut count = 0;
+    for p in pushes {
+        if p[0].is_some() {
+            count += 1;
+        }
+        for (v, d) in p.into_iter().flatten() {
+            acc[v as usize].0 += d;
+            acc[v as usize].1 += 1;
         }
     }
     for (xi, (p, c)) in x.iter_mut().zip(acc) {

@@ -17,6 +17,8 @@ pub struct SignedHit {
     pub distance: f64,
     /// The pseudo-normal of the closest feature (outward, unit).
     pub normal: DVec3,
+    /// Which surface of a [`crate::collider::Colliders`] it is on (0 = the body).
+    pub surface: u32,
 }
 
 /// A closed body mesh with everything needed for signed closest-point queries.
@@ -29,6 +31,7 @@ pub struct Surface {
     /// Normals for the current pose.
     pub normals: PseudoNormals,
     neighbours: Vec<[u32; 3]>,
+    border: Vec<bool>,
 }
 
 impl Surface {
@@ -37,7 +40,16 @@ impl Surface {
         let neighbours = edge_neighbours(&mesh.faces);
         let bvh = Bvh::build(&mesh);
         let normals = PseudoNormals::new(&mesh, &neighbours);
-        Self { mesh, bvh, normals, neighbours }
+        let mut border = vec![false; mesh.positions.len()];
+        for (f, o) in mesh.faces.iter().zip(&neighbours) {
+            for k in 0..3 {
+                if o[k] == u32::MAX {
+                    border[f[k] as usize] = true;
+                    border[f[(k + 1) % 3] as usize] = true;
+                }
+            }
+        }
+        Self { mesh, bvh, normals, neighbours, border }
     }
 
     /// Move to a new pose of the same topology: refit the boxes, recompute the normals.
@@ -68,7 +80,19 @@ impl Surface {
         };
         let d = hit.sq_dist.sqrt();
         let side = (p - hit.point).dot(normal);
-        SignedHit { hit, distance: if side < 0.0 { -d } else { d }, normal }
+        SignedHit { hit, distance: if side < 0.0 { -d } else { d }, normal, surface: 0 }
+    }
+
+    /// Whether the closest feature of `hit` lies on the mesh border (an open edge or one
+    /// of its vertices), where the side of an open surface is not defined.
+    #[inline]
+    pub fn on_border(&self, hit: &ClosestHit) -> bool {
+        let t = hit.tri as usize;
+        match hit.feature {
+            Feature::Face => false,
+            Feature::Edge(k) => self.neighbours[t][k as usize] == u32::MAX,
+            Feature::Vertex(k) => self.border[self.mesh.faces[t][k as usize] as usize],
+        }
     }
 
     /// The smooth normal at barycentric `bary` of triangle `tri`: interpolated vertex normals.

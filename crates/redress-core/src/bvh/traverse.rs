@@ -81,6 +81,16 @@ impl Bvh {
     /// `mesh` (Möller–Trumbore), unsorted.
     pub fn segment_hits(&self, mesh: &TriMesh, a: DVec3, b: DVec3, out: &mut Vec<f64>) {
         out.clear();
+        self.segment_visit(mesh, a, b, |s, _| out.push(s));
+    }
+
+    /// Every crossing `(s, triangle)` of segment `a → b` with `mesh`, unsorted.
+    pub fn segment_hits_tri(&self, mesh: &TriMesh, a: DVec3, b: DVec3, out: &mut Vec<(f64, u32)>) {
+        out.clear();
+        self.segment_visit(mesh, a, b, |s, t| out.push((s, t)));
+    }
+
+    fn segment_visit(&self, mesh: &TriMesh, a: DVec3, b: DVec3, mut f: impl FnMut(f64, u32)) {
         let d = b - a;
         let inv = DVec3::ONE / d;
         let mut stack: [u32; 64] = [0; 64];
@@ -97,7 +107,7 @@ impl Bvh {
                 for &t in &self.prims[s..s + node.count as usize] {
                     let [p0, p1, p2] = mesh.corners(t as usize);
                     if let Some(s) = segment_triangle(a, d, p0, p1, p2) {
-                        out.push(s);
+                        f(s, t);
                     }
                 }
             } else if sp < 63 {
