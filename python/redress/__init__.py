@@ -3,7 +3,7 @@
 Fast (milliseconds), penetration-free and size-keeping; after Zhong (2008).
 """
 
-from .api import Binding, DressResult, MeshLike, as_mesh, bind, dress, drape, position_adjust
+from .api import Binding, DressResult, MeshLike, as_mesh, bind, drape, dress, position_adjust
 from .errors import (
     InvalidMeshError,
     InvalidOptionError,

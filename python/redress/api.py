@@ -125,7 +125,10 @@ class Binding:
     Use :func:`bind` to make one.
     """
 
-    def __init__(self, garment: MeshData, body_rest: MeshData, options: dict[str, Any]):
+    def __init__(self, garment: MeshData, body_rest: MeshData, options: dict[str, Any],
+                 layers: list[tuple[np.ndarray, np.ndarray]] | None = None):
+        """``layers``: garments worn underneath at rest, inner to outer, as ``(vertices
+        (n_k, 3), faces (m_k, 3))``; the garment is kept outside them and the body."""
         unknown = set(options) - _BIND_KEYS
         if unknown:
             from .errors import InvalidOptionError
@@ -136,7 +139,7 @@ class Binding:
         self.options = dict(options)
         self._core = _call(
             _core.Binding, garment.vertices, garment.faces, body_rest.vertices,
-            body_rest.faces, options,
+            body_rest.faces, options, layers,
         )
 
     @property
@@ -190,8 +193,9 @@ class Binding:
         """
         return self._dress(self._body(body_posed), options, None)
 
-    def _dress(self, body: np.ndarray, options: dict[str, Any], warm) -> DressResult:
-        out = _call(self._core.dress, body, options, warm)
+    def _dress(self, body: np.ndarray, options: dict[str, Any], warm,
+               layers: list[np.ndarray] | None = None) -> DressResult:
+        out = _call(self._core.dress, body, options, warm, layers)
         return DressResult(
             vertices=out["vertices"], faces=self.faces, pinched=out["pinched"],
             timings_ms=dict(out["timings_ms"]), report=dict(out["report"]),

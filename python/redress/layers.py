@@ -1,10 +1,13 @@
 """Multi-layer dressing: garments worn over each other, inner to outer, no layer crossing.
 
-Each layer's collider is the body plus every layer beneath it (already repaired at rest,
-already dressed in a pose). The inner layers are open surfaces: inside/outside against them
-is the one-sided sign of the closest feature's pseudo-normal, taken with the layer's own
-outward orientation (garment triangles face away from the body). A layer's distance map
-refers to whichever is closest at rest — the body or a layer below it.
+Each layer is bound (core ``Binding`` with ``layers``) over the layers beneath it (their
+repaired rest positions) and dressed against the posed body and those layers already
+dressed. The collider keeps every surface apart: the closed body with its pseudo-normal
+sign, and each inner layer as an open surface whose side is the one-sided sign of the
+closest feature's pseudo-normal with the layer's outward orientation, trusted off its
+border and within 3 cm. A vertex or an edge is pushed out of whichever surface it
+violates, the outermost first. A layer's distance map refers to whichever is closest at
+rest — the body or a layer below it.
 
 Two ways to layer: separate garments (:func:`bind_layers`), or the connected pieces of one
 mesh (:func:`bind_pieces`), ordered by their rest distance to the body and written back in
@@ -59,15 +62,14 @@ class LayeredBinding:
         self.body_rest = body_rest
         self.layer_clearance = layer_clearance
         self.bindings: list[Binding] = []
-        parts = [(body_rest.vertices, body_rest.faces)]
+        inner: list[tuple[np.ndarray, np.ndarray]] = []
         for k, g in enumerate(garments):
             opts = dict(options)
             if k > 0:
                 # Keep at least the layer clearance from inner layers (and the body clearance).
                 opts["clearance"] = max(options.get("clearance", 0.002), layer_clearance)
-            collider = _stack(parts)
-            self.bindings.append(Binding(g, collider, opts))
-            parts.append((self.bindings[-1].bound_vertices, g.faces))
+            self.bindings.append(Binding(g, body_rest, opts, layers=list(inner)))
+            inner.append((self.bindings[-1].bound_vertices, g.faces))
 
     @property
     def repair_reports(self) -> list[dict[str, Any]]:
@@ -82,17 +84,13 @@ class LayeredBinding:
         if len(body) != nb:
             raise MeshMismatchError(f"posed body has {len(body)} vertices but the rest body has {nb}")
         results: list[DressResult] = []
-        posed_parts = [body]
         for k, b in enumerate(self.bindings):
-            collider = np.concatenate(posed_parts)
             opts = dict(options)
             if k > 0:
                 opts["clearance"] = max(options.get("clearance", 0.002), self.layer_clearance)
-            r = b._dress(collider, opts, None)
-            r.body_vertices = body
+            r = b._dress(body, opts, None, layers=[x.vertices for x in results])
             r.report["layer"] = self._layer_figures(k, r, body, results)
             results.append(r)
-            posed_parts.append(r.vertices)
         return results
 
     def _layer_figures(self, k: int, r: DressResult, body: np.ndarray,
@@ -195,12 +193,30 @@ class PiecesBinding:
             "layers": [r.report["layer"] for r in results],
             "order": [int(p) for p in self.order],
         }
+        bound = np.empty((n, 3))
+        for idx, b in zip(self.piece_vertices, self.layers.bindings):
+            bound[idx] = b.bound_vertices
         first = results[0]
         return DressResult(
             vertices=v, faces=self.mesh.faces, pinched=pinched, timings_ms=timings,
             report=report, body_vertices=first.body_vertices, conformed=v.copy(),
-            velocities=np.zeros_like(v), binding=first.binding,
+            velocities=np.zeros_like(v), binding=_WholeMesh(self.mesh, bound, self.layers),
         )
+
+
+class _WholeMesh:
+    """What a merged pieces result needs of a binding: the whole mesh as given and repaired."""
+
+    def __init__(self, mesh: MeshData, bound: np.ndarray, layers: LayeredBinding):
+        self.garment = mesh
+        self.rest_vertices = mesh.vertices
+        self.faces = mesh.faces
+        self.bound_vertices = bound
+        self.body_rest = layers.body_rest
+        self.options = layers.bindings[0].options
+        f = mesh.faces
+        e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+        self.edges = np.unique(e, axis=0)
 
 
 def bind_pieces(mesh: MeshLike, body_rest: MeshLike, order: list[int] | None = None, *,

@@ -124,12 +124,12 @@ impl Binding {
         let springs = Springs { edges, rest: rest_len };
         let adjacency = vertex_adjacency(garment.positions.len(), &springs.edges);
         let (bound, repair) = if options.repair {
-            repair_rest(&body, &garment.positions, &springs, &adjacency, &options)
+            repair_rest(col, &garment.positions, &springs, &adjacency, &options)
         } else {
             (garment.positions.clone(), RepairReport::default())
         };
-        let anchors = distance_map(&body, &bound, options.anchor);
-        let mut b = Self { body, faces: garment.faces, rest: garment.positions, bound, springs, adjacency, anchors, repair, options };
+        let anchors = distance_map(stacked.as_ref().unwrap_or(&body), &bound, options.anchor);
+        let mut b = Self { body, layers, stacked, faces: garment.faces, rest: garment.positions, bound, springs, adjacency, anchors, repair, options };
         if options.repair {
             b.settle()?;
         }
@@ -148,7 +148,9 @@ impl Binding {
         };
         let mut state = self.state();
         let rest_body = self.body.mesh.positions.clone();
-        let out = self.dress(&rest_body, &opt, &mut state)?;
+        let rest_layers: Vec<Vec<DVec3>> = self.layers.iter().map(|l| l.mesh.positions.clone()).collect();
+        let rest_layers: Vec<&[DVec3]> = rest_layers.iter().map(|l| l.as_slice()).collect();
+        let (out, _) = self.dress_layered(&rest_body, &rest_layers, &opt, &mut state, None)?;
         let moves = out.vertices.iter().zip(&self.rest).map(|(a, b)| (*a - *b).length());
         let moved: Vec<f64> = moves.clone().filter(|&d| d > 1e-5).collect();
         self.repair.moved = moved.len();
@@ -156,7 +158,7 @@ impl Binding {
         self.repair.max_move = moves.fold(0.0, f64::max);
         self.repair.inside_after = out.report.inside;
         self.bound = out.vertices;
-        self.anchors = distance_map(&self.body, &self.bound, self.options.anchor);
+        self.anchors = distance_map(self.stacked.as_ref().unwrap_or(&self.body), &self.bound, self.options.anchor);
         Ok(())
     }
 

@@ -101,6 +101,20 @@ impl<'a> Colliders<'a> {
         self.pick(&hs, clearance)
     }
 
+    /// `p` pushed out of every layer it is trusted to be behind (or closer than
+    /// `clearance` to), outermost last, twice over; the body is not looked at.
+    pub fn out_of_layers(&self, mut p: DVec3, clearance: f64) -> DVec3 {
+        for _ in 0..2 {
+            for k in 1..self.count() {
+                let h = self.closest_on(k, p, None);
+                if self.trusted(k, &h) && h.distance < clearance {
+                    p = h.hit.point + h.normal * clearance;
+                }
+            }
+        }
+        p
+    }
+
     /// Hits of every point of `x` `(n,)` on every surface, flattened `(n, S)`; `hints`
     /// `(n, S)` are updated.
     pub fn all_hits(&self, x: &[DVec3], hints: &mut [u32]) -> Vec<SignedHit> {

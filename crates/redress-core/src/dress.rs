@@ -197,7 +197,14 @@ impl Binding {
         let t_conform = ms(t);
 
         let mut pinned = vec![false; n];
-        let pin = |i: usize| pin_point(anchor, &self.anchors[i], opt.rotation, opt.clearance);
+        let pin = |i: usize| {
+            let p = pin_point(anchor, &self.anchors[i], opt.rotation, opt.clearance);
+            if col.layers.is_empty() {
+                p
+            } else {
+                col.out_of_layers(p, opt.clearance)
+            }
+        };
         let pa = AdjustOptions { threshold: opt.threshold, max_passes: opt.adjust_passes, omega: opt.omega, tolerance: 1e-4 };
         let mut report = DressReport::default();
         let hints = &mut state.hints;

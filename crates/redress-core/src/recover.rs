@@ -83,7 +83,9 @@ pub fn recover_vertices_in(
                 }
                 target = again.hit.point + again.normal * clearance;
             }
-            let again = if s == 1 { col.body.signed_closest(target, Some(h.hit.tri)) } else { col.closest(target, hint, 0.0) };
+            // Pinched only where body parts overlap; a layer still violated is left to the
+            // edge recovery and the next round.
+            let again = if s == 1 { col.body.signed_closest(target, Some(h.hit.tri)) } else { col.body.signed_closest(target, Some(hint[0])) };
             if again.distance < 0.0 {
                 Some((pin_target(i), true))
             } else {
@@ -176,7 +178,7 @@ pub fn recover_layer_edges(
         .map_init(Vec::new, |buf, e| {
             let (i, j) = (e[0] as usize, e[1] as usize);
             let mut out = [None, None];
-            if pinned[i] || pinned[j] {
+            if pinned[i] && pinned[j] {
                 return out;
             }
             // The outermost crossed layer decides.
@@ -197,14 +199,16 @@ pub fn recover_layer_edges(
                     let n = layer.normals.face[tri as usize];
                     let c = a + d * t;
                     let (v, p) = if d.dot(n) > 0.0 { (i, a) } else { (j, b) };
-                    out[0] = Some((v as u32, c + n * clearance - p));
+                    if !pinned[v] {
+                        out[0] = Some((v as u32, c + n * clearance - p));
+                    }
                 } else {
                     let (lo, hi) = buf.iter().fold((1.0f64, 0.0f64), |(lo, hi), &(t, _)| (lo.min(t), hi.max(t)));
                     let mid = a + d * (0.5 * (lo + hi));
                     let h = col.closest_on(k, mid, Some(buf[0].1));
                     if h.distance < clearance {
                         let p = h.hit.point + h.normal * clearance - mid;
-                        out = [Some((i as u32, p)), Some((j as u32, p))];
+                        out = [(!pinned[i]).then_some((i as u32, p)), (!pinned[j]).then_some((j as u32, p))];
                     }
                 }
                 break;
@@ -215,7 +219,7 @@ pub fn recover_layer_edges(
     let mut acc = vec![(DVec3::ZERO, 0u32); x.len()];
     let mut count = 0;
     for p in pushes {
-        if p[0].is_some() {
+        if p.iter().any(|q| q.is_some()) {
             count += 1;
         }
         for (v, d) in p.into_iter().flatten() {

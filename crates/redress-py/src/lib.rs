@@ -212,7 +212,10 @@ fn report_dict<'py>(py: Python<'py>, out: &core::DressOutput) -> PyResult<Bound<
 impl Binding {
     /// Bind garment `(n, 3)` float64 / `(m, 3)` int64 to the rest body `(nb, 3)` / `(mb, 3)`.
     #[new]
-    #[pyo3(signature = (garment_vertices, garment_faces, body_vertices, body_faces, options=None))]
+    /// `layers`: garments worn underneath at rest, inner to outer, as `(vertices (n_k, 3),
+    /// faces (m_k, 3))` (their bound positions), each oriented outward.
+    #[pyo3(signature = (garment_vertices, garment_faces, body_vertices, body_faces, options=None, layers=None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         garment_vertices: PyReadonlyArray2<'_, f64>,
@@ -220,11 +223,16 @@ impl Binding {
         body_vertices: PyReadonlyArray2<'_, f64>,
         body_faces: PyReadonlyArray2<'_, i64>,
         options: Option<&Bound<'_, PyDict>>,
+        layers: Option<Vec<(PyReadonlyArray2<'_, f64>, PyReadonlyArray2<'_, i64>)>>,
     ) -> PyResult<Self> {
         let g = mesh(&garment_vertices, &garment_faces, "garment")?;
         let b = mesh(&body_vertices, &body_faces, "rest body")?;
+        let mut ls = Vec::new();
+        for (k, (v, f)) in layers.iter().flatten().enumerate() {
+            ls.push(mesh(v, f, &format!("layer {k}"))?);
+        }
         let opt = bind_options(options)?;
-        let inner = run(py, move || core::Binding::new(g, b, opt))?;
+        let inner = run(py, move || core::Binding::new_layered(g, b, ls, opt))?;
         let state = Mutex::new(inner.state());
         Ok(Self { inner, state })
     }
@@ -267,6 +275,12 @@ impl Binding {
         Ok(d)
     }
 
+    /// Number of layers the garment was bound over.
+    #[getter]
+    fn layer_count(&self) -> usize {
+        self.inner.layers.len()
+    }
+
     /// Number of body vertices the binding expects in a pose.
     #[getter]
     fn body_vertex_count(&self) -> usize {
@@ -274,16 +288,22 @@ impl Binding {
     }
 
     /// Dress posed body `(nb, 3)`. With `warm` = (vertices, conformed, velocities) of the
-    /// previous frame, start from it. Returns a dict of arrays and figures.
-    #[pyo3(signature = (body_vertices, options=None, warm=None))]
+    /// previous frame, start from it. `layers`: the layers under the garment dressed on the
+    /// same pose, `(n_k, 3)` each, inner to outer. Returns a dict of arrays and figures.
+    #[pyo3(signature = (body_vertices, options=None, warm=None, layers=None))]
     fn dress<'py>(
         &self,
         py: Python<'py>,
         body_vertices: PyReadonlyArray2<'py, f64>,
         options: Option<&Bound<'py, PyDict>>,
         warm: Option<(PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, f64>)>,
+        layers: Option<Vec<PyReadonlyArray2<'py, f64>>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let posed = points(&body_vertices, "posed body")?;
+        let mut ls = Vec::new();
+        for (k, v) in layers.iter().flatten().enumerate() {
+            ls.push(points(v, &format!("posed layer {k}"))?);
+        }
         let (opt, threads) = dress_options(options)?;
         let warm = match warm {
             Some((v, c, u)) => Some((points(&v, "warm vertices")?, points(&c, "warm conformed")?, points(&u, "warm velocities")?)),
@@ -295,7 +315,8 @@ impl Binding {
             with_threads(threads, || {
                 let mut st = state.lock().map_err(|_| core::Error::InvalidOption("binding state poisoned".into()))?;
                 let w = warm.as_ref().map(|(v, c, u)| core::WarmStart { vertices: v, conformed: c, velocities: u });
-                inner.dress_warm(&posed, &opt, &mut st, w)
+                let ls: Vec<&[DVec3]> = ls.iter().map(|l| l.as_slice()).collect();
+                inner.dress_layered(&posed, &ls, &opt, &mut st, w)
             })
         })?;
         let d = PyDict::new(py);

@@ -186,7 +186,7 @@ class PaperReference:
         t1 = time.perf_counter()
         adjust = recover = 0.0
         tree = None
-        for r in range(recovery_rounds + 1):
+        for _ in range(recovery_rounds + 1):
             s = time.perf_counter()
             position_adjustment(x, self.edges, self.rest_lengths, threshold, pa_iterations)
             s2 = time.perf_counter()

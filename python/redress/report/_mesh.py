@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+
 from redress.errors import InvalidMeshError
 
 __all__ = ["as_mesh", "face_normals", "interior_edge_faces"]

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import matplotlib
 import numpy as np
 from matplotlib.colors import Colormap, ListedColormap
+
 from redress.errors import InvalidOptionError
 
 __all__ = [

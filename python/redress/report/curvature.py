@@ -8,6 +8,7 @@ the face winding, so a mesh with inconsistent winding reads 180 deg - angle at t
 from __future__ import annotations
 
 import numpy as np
+
 from redress.errors import MeshMismatchError
 from redress.report._mesh import as_mesh, face_normals, interior_edge_faces
 

@@ -21,6 +21,8 @@ from io import BytesIO
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
+
 from redress.errors import MeshMismatchError
 from redress.report._files import write_bytes_atomic
 from redress.report._mesh import as_mesh
@@ -36,7 +38,6 @@ from redress.report.curvature import curvature_deg, cusp_share
 from redress.report.html import write_html
 from redress.report.render import ViewRenderer, figure_png
 from redress.report.strain import edge_stretch, edges, stretch_summary, vertex_stretch
-from tqdm import tqdm
 
 __all__ = [
     "MAPS",

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+
 from redress.errors import InvalidOptionError, MeshMismatchError
 from redress.report._files import write_bytes_atomic
 from redress.report._mesh import as_mesh

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+
 from redress.errors import InvalidMeshError, MeshMismatchError
 
 __all__ = ["edge_stretch", "edges", "stretch_summary", "vertex_stretch"]
