@@ -98,6 +98,8 @@ pub struct Binding {
     pub adjacency: (Vec<u32>, Vec<u32>),
     /// The distance map `(n,)`.
     pub anchors: Vec<Anchor>,
+    /// Per garment face, the side of the body it faces at rest (see [`crate::untangle`]).
+    pub facing: Vec<i8>,
     /// What the repair did.
     pub repair: RepairReport,
     /// Options used.
@@ -129,10 +131,11 @@ impl Binding {
             (garment.positions.clone(), RepairReport::default())
         };
         let anchors = distance_map(stacked.as_ref().unwrap_or(&body), &bound, options.anchor);
-        let mut b = Self { body, layers, stacked, faces: garment.faces, rest: garment.positions, bound, springs, adjacency, anchors, repair, options };
+        let mut b = Self { body, layers, stacked, faces: garment.faces, rest: garment.positions, bound, springs, adjacency, anchors, facing: Vec::new(), repair, options };
         if options.repair {
             b.settle()?;
         }
+        b.facing = crate::untangle::facing(&b.bound, &b.faces, &b.anchors.iter().map(|a| a.normal).collect::<Vec<_>>());
         Ok(b)
     }
 
@@ -231,7 +234,7 @@ fn repair_rest(
     let tol = opt.clearance * 1e-3;
     let mut report = RepairReport::default();
     let weight = vec![1.0; n];
-    let pa = AdjustOptions { threshold: opt.threshold, max_passes: 20, ..Default::default() };
+    let pa = AdjustOptions { threshold: opt.threshold, compression: 0.3, max_passes: 20, ..Default::default() };
     for it in 0..opt.repair_iterations {
         let hits = col.hits(&x, &mut hints, opt.clearance);
         if it == 0 {

@@ -9,7 +9,6 @@ use crate::position_adjust::{position_adjust_in, AdjustOptions, Plane, Springs};
 use crate::collider::Colliders;
 use crate::surface::Surface;
 use glam::{DMat3, DVec3};
-use rayon::prelude::*;
 
 /// Fabric and integrator options.
 #[derive(Debug, Clone, Copy)]
@@ -38,6 +37,10 @@ pub struct DrapeOptions {
     pub cg_tolerance: f64,
     /// Gauss–Seidel passes of strain control per step.
     pub strain_passes: usize,
+    /// Relative compression strain control allows (stretch is held to the threshold).
+    pub compression: f64,
+    /// Share of a spring's stiffness that resists compression, in [0, 1].
+    pub compression_stiffness: f64,
 }
 
 impl Default for DrapeOptions {
@@ -59,9 +62,11 @@ impl DrapeOptions {
             damping: 0.02,
             gravity: [0.0, -9.81, 0.0],
             friction: 0.3,
-            cg_iterations: 40,
+            cg_iterations: 10,
             cg_tolerance: 1e-4,
             strain_passes: 20,
+            compression: 0.3,
+            compression_stiffness: 0.0,
         }
     }
 
@@ -87,6 +92,12 @@ impl DrapeOptions {
             if !(v >= 0.0 && v.is_finite()) {
                 return Err(Error::InvalidOption(format!("drape {name} must be >= 0, got {v}")));
             }
+        }
+        if !(0.0..=1.0).contains(&self.compression_stiffness) {
+            return Err(Error::InvalidOption(format!(
+                "compression_stiffness must be in [0, 1], got {}",
+                self.compression_stiffness
+            )));
         }
         if !(0.0..=1.0).contains(&self.friction) {
             return Err(Error::InvalidOption(format!("friction must be in [0, 1], got {}", self.friction)));
@@ -202,6 +213,7 @@ impl DrapeModel {
         for s in &self.springs {
             let k = [opt.stretch_stiffness, opt.shear_stiffness, opt.bend_stiffness][s.kind.min(2) as usize];
             let l = (x[s.ends[1] as usize] - x[s.ends[0] as usize]).length();
+            let k = if l < s.rest { k * opt.compression_stiffness } else { k };
             e += 0.5 * k * (l - s.rest).powi(2);
         }
         e
@@ -312,13 +324,17 @@ fn assemble(
         if k == 0.0 {
             continue;
         }
-        let kd = k * opt.damping;
         let (i, j) = (s.ends[0] as usize, s.ends[1] as usize);
         let d = x[j] - x[i];
         let l = d.length();
         if l < 1e-12 {
             continue;
         }
+        // Cloth buckles instead of resisting compression (Choi & Ko 2002): a compressed
+        // spring pushes back with a small share of its stiffness, so it does not fold
+        // the mesh at its own scale.
+        let k = if l < s.rest { k * opt.compression_stiffness } else { k };
+        let kd = k * opt.damping;
         let u = d / l;
         let uu = DMat3::from_cols(u * u.x, u * u.y, u * u.z);
         // Drop the transverse term under compression: it would make the matrix indefinite.
@@ -362,7 +378,7 @@ fn respond(
     let n = x.len();
     let mut p: Vec<DVec3> = (0..n).map(|i| x[i] + v[i] * h).collect();
     let weight: Vec<f64> = pinned.iter().map(|&q| if q { 0.0 } else { 1.0 }).collect();
-    let pa = AdjustOptions { threshold, max_passes: opt.strain_passes, omega: 1.0, tolerance: 1e-4 };
+    let pa = AdjustOptions { threshold, compression: opt.compression, max_passes: opt.strain_passes, omega: 1.0, tolerance: 1e-4, stop_on_stall: false };
     let mut normal = vec![None; n];
     let mut contacts = 0;
     // Strain control within the body's collision planes, then the exact collision response.
@@ -373,26 +389,14 @@ fn respond(
         .map(|(h, &pin)| (!pin && h.distance < 0.03).then_some(Plane { point: h.hit.point, normal: h.normal, offset: clearance }))
         .collect();
     position_adjust_in(&mut p, &model.edges, &weight, &pa, &planes);
-    let hits: Vec<_> = if col.layers.is_empty() {
-        p.par_iter().zip(near.par_iter()).map(|(&q, h)| col.body.signed_closest(q, Some(h.hit.tri))).collect()
-    } else {
-        col.hits(&p, hints, clearance)
-    };
+    // The planes bound every predicted vertex after adjustment; the vertices resting on
+    // theirs are the contacts (the dress round after the drape restores exactness).
     for i in 0..n {
-        if col.layers.is_empty() {
-            hints[i] = hits[i].hit.tri;
-        }
-        if pinned[i] {
-            continue;
-        }
-        let hit = &hits[i];
-        if hit.distance < clearance {
-            p[i] = hit.hit.point + hit.normal * clearance;
-            contacts += 1;
-            normal[i] = Some(hit.normal);
-        } else if near[i].distance < clearance {
-            contacts += 1;
-            normal[i] = Some(near[i].normal);
+        if let (false, Some(pl)) = (pinned[i], planes[i]) {
+            if (p[i] - pl.point).dot(pl.normal) <= clearance * (1.0 + 1e-6) {
+                contacts += 1;
+                normal[i] = Some(pl.normal);
+            }
         }
     }
     for i in 0..n {

@@ -7,9 +7,10 @@ use crate::drape::{drape_in, DrapeModel, DrapeOptions, DrapeReport};
 use crate::error::{Error, Result};
 use crate::position_adjust::{position_adjust_in, AdjustOptions, Plane};
 use crate::collider::Colliders;
-use crate::recover::{recover_edges, recover_layer_edges, recover_vertices_in};
+use crate::recover::{recover_vertices_from, recover_edges, recover_layer_edges, recover_vertices_in};
 use crate::stretch::{percentile, stretch};
-use crate::surface::Surface;
+use crate::untangle::{anchor_normals, untangle};
+use crate::surface::{SignedHit, Surface};
 use glam::DVec3;
 use std::time::Instant;
 
@@ -20,8 +21,14 @@ pub struct DressOptions {
     pub rotation: RotationRule,
     /// Distance kept outside the body, metres.
     pub clearance: f64,
-    /// Spring threshold of position adjustment (0.01 = ±1%).
+    /// Stretch threshold of position adjustment (0.01 = 1%).
     pub threshold: f64,
+    /// Compression allowed by position adjustment and strain control (0.3 = 30%): cloth
+    /// buckles below the mesh's resolution instead of compressing; a tight bound here
+    /// crumples the mesh and moves the excess length into stretch (measured in the note).
+    pub compression: f64,
+    /// Most Laplacian steps that turn overturned garment triangles back (0 = off).
+    pub untangle_iterations: usize,
     /// Most position-adjustment passes per round.
     pub adjust_passes: usize,
     /// Over-relaxation of position adjustment.
@@ -40,6 +47,8 @@ impl Default for DressOptions {
             rotation: RotationRule::Frame,
             clearance: 0.002,
             threshold: 0.01,
+            compression: 0.3,
+            untangle_iterations: 10,
             adjust_passes: 60,
             omega: 1.5,
             rounds: 3,
@@ -197,6 +206,13 @@ impl Binding {
         let t_conform = ms(t);
 
         let mut pinned = vec![false; n];
+        let normals = if opt.untangle_iterations > 0 && self.facing.len() == self.faces.len() {
+            let normals = anchor_normals(anchor, &self.anchors);
+            untangle(&mut x, &self.faces, &self.facing, &normals, &self.adjacency, &pinned, opt.untangle_iterations);
+            Some(normals)
+        } else {
+            None
+        };
         let pin = |i: usize| {
             let p = pin_point(anchor, &self.anchors[i], opt.rotation, opt.clearance);
             if col.layers.is_empty() {
@@ -205,12 +221,19 @@ impl Binding {
                 col.out_of_layers(p, opt.clearance)
             }
         };
-        let pa = AdjustOptions { threshold: opt.threshold, max_passes: opt.adjust_passes, omega: opt.omega, tolerance: 1e-4 };
+        let pa = AdjustOptions {
+            threshold: opt.threshold,
+            compression: opt.compression,
+            max_passes: opt.adjust_passes,
+            omega: opt.omega,
+            tolerance: 1e-4,
+            stop_on_stall: true,
+        };
         let mut report = DressReport::default();
         let hints = &mut state.hints;
         let mut t_pa = 0.0;
         let mut t_rec = 0.0;
-        let ctx = Rounds { binding: self, col, opt, pa: &pa, pin: &pin };
+        let ctx = Rounds { binding: self, col, opt, pa: &pa, pin: &pin, normals: normals.as_deref() };
         ctx.run(&mut x, hints, &mut pinned, opt.rounds, &mut report, &mut t_pa, &mut t_rec);
 
         let t = Instant::now();
@@ -220,7 +243,7 @@ impl Binding {
         };
         if opt.drape.steps > 0 {
             let model = state.drape.get_or_insert_with(|| DrapeModel::new(&self.rest, &self.faces, &self.springs));
-            report.drape = drape_in(model, col, &mut x, &mut velocities, hints, &pinned, opt.clearance, opt.threshold, &opt.drape);
+            report.drape = drape_in(model, col, &mut x, &mut velocities, hints, &pinned, opt.clearance, opt.threshold, &DrapeOptions { compression: opt.compression, ..opt.drape });
             // The drape keeps vertices out; one more round keeps edges out too.
             ctx.run(&mut x, hints, &mut pinned, 1, &mut report, &mut t_pa, &mut t_rec);
         }
@@ -247,10 +270,9 @@ impl Binding {
 
 /// Half-spaces from the closest points (body, or the layer that decides) for every free
 /// vertex near them.
-fn collision_planes(col: Colliders<'_>, x: &[DVec3], hints: &mut [u32], pinned: &[bool], clearance: f64) -> Vec<Option<Plane>> {
+fn collision_planes(hits: &[SignedHit], pinned: &[bool], clearance: f64) -> Vec<Option<Plane>> {
     const REACH: f64 = 0.03;
-    col.hits(x, hints, clearance)
-        .iter()
+    hits.iter()
         .zip(pinned)
         .map(|(h, &p)| {
             (!p && h.distance < REACH).then_some(Plane { point: h.hit.point, normal: h.normal, offset: clearance })
@@ -265,6 +287,7 @@ struct Rounds<'a> {
     opt: &'a DressOptions,
     pa: &'a AdjustOptions,
     pin: &'a (dyn Fn(usize) -> DVec3 + Sync),
+    normals: Option<&'a [DVec3]>,
 }
 
 impl Rounds<'_> {
@@ -283,21 +306,29 @@ impl Rounds<'_> {
     ) {
         let (col, opt, springs) = (self.col, self.opt, &self.binding.springs);
         let s = col.count();
+        // One closest-point sweep a round: the hits found by recovery give the next
+        // round's collision planes and the edge pass's distances.
+        let mut hits = col.hits(x, hints, opt.clearance);
         for _ in 0..rounds {
             let t = Instant::now();
             let weight: Vec<f64> = pinned.iter().map(|&p| if p { 0.0 } else { 1.0 }).collect();
-            let planes = collision_planes(col, x, hints, pinned, opt.clearance);
+            let planes = collision_planes(&hits, pinned, opt.clearance);
             let r = position_adjust_in(x, springs, &weight, self.pa, &planes);
+            if let Some(normals) = self.normals {
+                let b = self.binding;
+                untangle(x, &b.faces, &b.facing, normals, &b.adjacency, pinned, opt.untangle_iterations);
+            }
             report.adjust_passes += r.passes;
             report.adjust_residual = r.residual;
             *t_pa += ms(t);
 
             let t = Instant::now();
-            let c = recover_vertices_in(col, x, hints, pinned, opt.clearance, self.pin);
+            let found = col.hits(x, hints, opt.clearance);
+            let (c, after) = recover_vertices_from(col, x, hints, pinned, opt.clearance, self.pin, found);
+            hits = after;
             let mut edges = 0;
             if opt.edge_recovery {
-                let all = col.all_hits(x, hints);
-                let d: Vec<f64> = all.iter().step_by(s).map(|h| h.distance).collect();
+                let d: Vec<f64> = hits.iter().map(|h| h.distance).collect();
                 edges = recover_edges(col.body, x, &springs.edges, &d, pinned, opt.clearance);
                 if s > 1 {
                     let all = col.all_hits(x, hints);
@@ -330,6 +361,9 @@ fn check_options(o: &DressOptions) -> Result<()> {
     }
     if !(o.threshold > 0.0 && o.threshold < 1.0) {
         return bad(format!("threshold must be in (0, 1), got {}", o.threshold));
+    }
+    if !(0.0..1.0).contains(&o.compression) {
+        return bad(format!("compression must be in [0, 1), got {}", o.compression));
     }
     if !(1.0..2.0).contains(&o.omega) {
         return bad(format!("omega must be in [1, 2), got {}", o.omega));

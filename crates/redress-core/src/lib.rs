@@ -23,6 +23,7 @@ pub mod recover;
 pub mod rotation;
 pub mod stretch;
 pub mod surface;
+pub mod untangle;
 pub mod winding_number;
 
 pub use bind::{AnchorRule, BindOptions, Binding};

@@ -8,6 +8,9 @@ use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 
 const CHUNK: usize = 512;
+/// Below this many rows the thread hand-off costs more than the work (measured: 40 CG
+/// iterations on 1.8k rows took 10 ms on 2 threads, 6 ms on 1).
+const SERIAL_BELOW: usize = 16_384;
 
 /// A square block matrix: `diag` `(n,)` plus off-diagonal blocks in compressed rows.
 #[derive(Debug, Clone)]
@@ -57,7 +60,7 @@ impl BlockMatrix {
 
     /// `y = A x`.
     pub fn mul(&self, x: &[DVec3], y: &mut [DVec3]) {
-        y.par_chunks_mut(CHUNK).enumerate().for_each(|(c, ys)| {
+        let row = |c: usize, ys: &mut [DVec3]| {
             for (k, yi) in ys.iter_mut().enumerate() {
                 let i = c * CHUNK + k;
                 let mut acc = self.diag[i] * x[i];
@@ -66,14 +69,23 @@ impl BlockMatrix {
                 }
                 *yi = acc;
             }
-        });
+        };
+        if y.len() < SERIAL_BELOW {
+            y.chunks_mut(CHUNK).enumerate().for_each(|(c, ys)| row(c, ys));
+        } else {
+            y.par_chunks_mut(CHUNK).enumerate().for_each(|(c, ys)| row(c, ys));
+        }
     }
 }
 
 /// Deterministic parallel dot product of two `(n, 3)` arrays.
 pub fn dot(a: &[DVec3], b: &[DVec3]) -> f64 {
-    let partial: Vec<f64> =
-        a.par_chunks(CHUNK).zip(b.par_chunks(CHUNK)).map(|(x, y)| x.iter().zip(y).map(|(p, q)| p.dot(*q)).sum()).collect();
+    let chunk = |(x, y): (&[DVec3], &[DVec3])| -> f64 { x.iter().zip(y).map(|(p, q)| p.dot(*q)).sum() };
+    let partial: Vec<f64> = if a.len() < SERIAL_BELOW {
+        a.chunks(CHUNK).zip(b.chunks(CHUNK)).map(chunk).collect()
+    } else {
+        a.par_chunks(CHUNK).zip(b.par_chunks(CHUNK)).map(chunk).collect()
+    };
     partial.iter().sum()
 }
 

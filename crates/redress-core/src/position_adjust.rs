@@ -8,6 +8,11 @@
 
 use glam::DVec3;
 
+/// Passes within which the worst violation must reach a new low (by [`STALL_RATIO`]).
+const STALL_WINDOW: usize = 10;
+/// See [`STALL_WINDOW`].
+const STALL_RATIO: f64 = 0.995;
+
 /// Springs: vertex pairs with rest lengths.
 #[derive(Debug, Clone)]
 pub struct Springs {
@@ -20,19 +25,26 @@ pub struct Springs {
 /// Options of [`position_adjust`].
 #[derive(Debug, Clone, Copy)]
 pub struct AdjustOptions {
-    /// Allowed relative length change (0.01 = ±1%).
+    /// Allowed relative stretch (0.01 = 1%).
     pub threshold: f64,
+    /// Allowed relative compression. Cloth buckles rather than compresses: holding
+    /// compression as tightly as stretch forces mesh-scale crumples (cusps) and pushes
+    /// the excess length into stretch elsewhere (see the dress defaults).
+    pub compression: f64,
     /// Most passes over all springs.
     pub max_passes: usize,
     /// Over-relaxation factor in `[1, 2)`: a correction overshoots into the band.
     pub omega: f64,
     /// Relative strain beyond the band still accepted as converged.
     pub tolerance: f64,
+    /// Stop when the worst violation makes no new low for a while (dressing, where the
+    /// constraints often conflict); off, the passes run until converged or `max_passes`.
+    pub stop_on_stall: bool,
 }
 
 impl Default for AdjustOptions {
     fn default() -> Self {
-        Self { threshold: 0.01, max_passes: 200, omega: 1.5, tolerance: 1e-4 }
+        Self { threshold: 0.01, compression: 0.01, max_passes: 200, omega: 1.5, tolerance: 1e-4, stop_on_stall: false }
     }
 }
 
@@ -80,8 +92,12 @@ pub fn position_adjust_in(
     opt: &AdjustOptions,
     planes: &[Option<Plane>],
 ) -> AdjustReport {
+
     let mut report = AdjustReport::default();
-    let (lo, hi) = ((1.0 - opt.threshold).max(0.0), 1.0 + opt.threshold);
+    // Stop early once the worst violation stalls: where the constraints conflict (a
+    // garment that must stretch over an LBS artefact) more passes only cost time.
+    let mut history: Vec<f64> = Vec::with_capacity(opt.max_passes);
+    let (lo, hi) = ((1.0 - opt.compression).max(0.0), 1.0 + opt.threshold);
     for pass in 0..opt.max_passes {
         let mut worst = 0.0f64;
         let mut violations = 0;
@@ -124,20 +140,29 @@ pub fn position_adjust_in(
         if violations == 0 {
             break;
         }
+        history.push(worst);
+        if opt.stop_on_stall && pass >= 2 * STALL_WINDOW {
+            let (before, recent) = history.split_at(history.len() - STALL_WINDOW);
+            let best = |h: &[f64]| h.iter().copied().fold(f64::INFINITY, f64::min);
+            if best(recent) > STALL_RATIO * best(before) {
+                break;
+            }
+        }
     }
-    report.residual = residual(x, springs, opt.threshold);
+    report.residual = residual(x, springs, opt.threshold, opt.compression);
     report
 }
 
 /// Largest relative strain beyond `[1 − threshold, 1 + threshold]` over all springs.
-pub fn residual(x: &[DVec3], springs: &Springs, threshold: f64) -> f64 {
+pub fn residual(x: &[DVec3], springs: &Springs, threshold: f64, compression: f64) -> f64 {
     springs
         .edges
         .iter()
         .zip(&springs.rest)
         .map(|(e, &l0)| {
             let l = (x[e[1] as usize] - x[e[0] as usize]).length();
-            ((l / l0 - 1.0).abs() - threshold).max(0.0)
+            let s = l / l0 - 1.0;
+            if s > 0.0 { (s - threshold).max(0.0) } else { (-s - compression).max(0.0) }
         })
         .fold(0.0, f64::max)
 }

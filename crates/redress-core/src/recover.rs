@@ -63,8 +63,23 @@ pub fn recover_vertices_in(
     clearance: f64,
     pin_target: PinTargets<'_>,
 ) -> RecoverCount {
-    let s = col.count();
     let hits = col.hits(x, hints, clearance);
+    recover_vertices_from(col, x, hints, pinned, clearance, pin_target, hits).0
+}
+
+/// [`recover_vertices_in`] from hits already found at `x`; also returns the hits with the
+/// distance of every moved vertex set to the clearance it was moved to (the plane of its
+/// old closest point still bounds it), so later stages need not search again.
+pub fn recover_vertices_from(
+    col: Colliders<'_>,
+    x: &mut [DVec3],
+    hints: &mut [u32],
+    pinned: &mut [bool],
+    clearance: f64,
+    pin_target: PinTargets<'_>,
+    mut hits: Vec<SignedHit>,
+) -> (RecoverCount, Vec<SignedHit>) {
+    let s = col.count();
     let tol = clearance * 1e-3;
     let hints: &[u32] = hints;
     let moves: Vec<Option<(DVec3, bool)>> = (0..x.len())
@@ -97,6 +112,7 @@ pub fn recover_vertices_in(
     for (i, m) in moves.into_iter().enumerate() {
         if let Some((p, pinch)) = m {
             x[i] = p;
+            hits[i].distance = clearance;
             if pinch {
                 pinned[i] = true;
                 count.pinched += 1;
@@ -105,7 +121,7 @@ pub fn recover_vertices_in(
             }
         }
     }
-    count
+    (count, hits)
 }
 
 /// For every edge that passes through the body between two outside end points, move both

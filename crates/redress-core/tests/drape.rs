@@ -16,7 +16,7 @@ fn far_body() -> Surface {
 }
 
 fn opts() -> DrapeOptions {
-    DrapeOptions { gravity: [0.0, 0.0, 0.0], friction: 0.0, ..DrapeOptions::woven() }
+    DrapeOptions { gravity: [0.0, 0.0, 0.0], friction: 0.0, compression: 0.99, compression_stiffness: 1.0, ..DrapeOptions::woven() }
 }
 
 #[test]

@@ -142,6 +142,8 @@ fn drape_options(r: &mut Opts<'_, '_>) -> PyResult<core::DrapeOptions> {
         cg_iterations: r.get("cg_iterations", d.cg_iterations)?,
         cg_tolerance: r.get("cg_tolerance", d.cg_tolerance)?,
         strain_passes: r.get("strain_passes", d.strain_passes)?,
+        compression: r.get("compression", d.compression)?,
+        compression_stiffness: r.get("compression_stiffness", d.compression_stiffness)?,
     })
 }
 
@@ -158,6 +160,8 @@ fn dress_options(o: Option<&Bound<'_, PyDict>>) -> PyResult<(core::DressOptions,
         rotation,
         clearance: r.get("clearance", d.clearance)?,
         threshold: r.get("threshold", d.threshold)?,
+        compression: r.get("compression", d.compression)?,
+        untangle_iterations: r.get("untangle_iterations", d.untangle_iterations)?,
         adjust_passes: r.get("adjust_passes", d.adjust_passes)?,
         omega: r.get("omega", d.omega)?,
         rounds: r.get("rounds", d.rounds)?,
@@ -442,7 +446,7 @@ fn position_adjust<'py>(
     let rep = run(py, || {
         core::mesh::validate_positions(&p, "positions")?;
         let springs = core::position_adjust::Springs { edges: list, rest };
-        let opt = core::position_adjust::AdjustOptions { threshold, max_passes, omega, tolerance: 1e-4 };
+        let opt = core::position_adjust::AdjustOptions { threshold, compression: threshold, max_passes, omega, tolerance: 1e-4, stop_on_stall: false };
         Ok(core::position_adjust::position_adjust(&mut p, &springs, &w, &opt))
     })?;
     let d = PyDict::new(py);
