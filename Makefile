@@ -21,7 +21,7 @@ build: $(STAMP)
 demo: build
 	$(PY) -m redress demo --out out/demo
 
-test: build test-rust test-python
+test: build lint test-rust test-python
 
 test-rust:
 	cargo test --release -p redress-core

@@ -2,10 +2,10 @@
 //! closest body point (triangle + barycentric), the offset to the garment in the body's
 //! local frame there, and the body normal.
 
+use crate::collider::{stack, Colliders};
 use crate::error::{Error, Result};
 use crate::mesh::{edge_lengths, unique_edges, validate, vertex_adjacency, TriMesh};
 use crate::position_adjust::{position_adjust, AdjustOptions, Springs};
-use crate::collider::{stack, Colliders};
 use crate::recover::recover_layer_edges;
 use crate::surface::Surface;
 use glam::DVec3;
@@ -52,7 +52,13 @@ pub struct BindOptions {
 
 impl Default for BindOptions {
     fn default() -> Self {
-        Self { anchor: AnchorRule::Surface, clearance: 0.002, repair: true, repair_iterations: 40, threshold: 0.01 }
+        Self {
+            anchor: AnchorRule::Surface,
+            clearance: 0.002,
+            repair: true,
+            repair_iterations: 40,
+            threshold: 0.01,
+        }
     }
 }
 
@@ -115,7 +121,12 @@ impl Binding {
     /// Bind `garment` over `layers` (open garment surfaces at rest, inner to outer, each
     /// oriented outward) on `body`: the rest repair keeps it outside the body and every
     /// layer; the distance map refers to the closest point of body and layers together.
-    pub fn new_layered(garment: TriMesh, body: TriMesh, layers: Vec<TriMesh>, options: BindOptions) -> Result<Self> {
+    pub fn new_layered(
+        garment: TriMesh,
+        body: TriMesh,
+        layers: Vec<TriMesh>,
+        options: BindOptions,
+    ) -> Result<Self> {
         check_options(&options)?;
         let body = Surface::new(body);
         let layers: Vec<Surface> = layers.into_iter().map(Surface::new).collect();
@@ -123,7 +134,10 @@ impl Binding {
         let col = Colliders::new(&body, &layers);
         let edges = unique_edges(&garment.faces);
         let rest_len = edge_lengths(&garment.positions, &edges);
-        let springs = Springs { edges, rest: rest_len };
+        let springs = Springs {
+            edges,
+            rest: rest_len,
+        };
         let adjacency = vertex_adjacency(garment.positions.len(), &springs.edges);
         let (bound, repair) = if options.repair {
             repair_rest(col, &garment.positions, &springs, &adjacency, &options)
@@ -131,11 +145,28 @@ impl Binding {
             (garment.positions.clone(), RepairReport::default())
         };
         let anchors = distance_map(stacked.as_ref().unwrap_or(&body), &bound, options.anchor);
-        let mut b = Self { body, layers, stacked, faces: garment.faces, rest: garment.positions, bound, springs, adjacency, anchors, facing: Vec::new(), repair, options };
+        let mut b = Self {
+            body,
+            layers,
+            stacked,
+            faces: garment.faces,
+            rest: garment.positions,
+            bound,
+            springs,
+            adjacency,
+            anchors,
+            facing: Vec::new(),
+            repair,
+            options,
+        };
         if options.repair {
             b.settle()?;
         }
-        b.facing = crate::untangle::facing(&b.bound, &b.faces, &b.anchors.iter().map(|a| a.normal).collect::<Vec<_>>());
+        b.facing = crate::untangle::facing(
+            &b.bound,
+            &b.faces,
+            &b.anchors.iter().map(|a| a.normal).collect::<Vec<_>>(),
+        );
         Ok(b)
     }
 
@@ -146,22 +177,41 @@ impl Binding {
         let opt = crate::dress::DressOptions {
             clearance: self.options.clearance,
             threshold: self.options.threshold,
-            drape: crate::drape::DrapeOptions { steps: 0, ..Default::default() },
+            drape: crate::drape::DrapeOptions {
+                steps: 0,
+                ..Default::default()
+            },
             ..Default::default()
         };
         let mut state = self.state();
         let rest_body = self.body.mesh.positions.clone();
-        let rest_layers: Vec<Vec<DVec3>> = self.layers.iter().map(|l| l.mesh.positions.clone()).collect();
+        let rest_layers: Vec<Vec<DVec3>> = self
+            .layers
+            .iter()
+            .map(|l| l.mesh.positions.clone())
+            .collect();
         let rest_layers: Vec<&[DVec3]> = rest_layers.iter().map(|l| l.as_slice()).collect();
         let (out, _) = self.dress_layered(&rest_body, &rest_layers, &opt, &mut state, None)?;
-        let moves = out.vertices.iter().zip(&self.rest).map(|(a, b)| (*a - *b).length());
+        let moves = out
+            .vertices
+            .iter()
+            .zip(&self.rest)
+            .map(|(a, b)| (*a - *b).length());
         let moved: Vec<f64> = moves.clone().filter(|&d| d > 1e-5).collect();
         self.repair.moved = moved.len();
-        self.repair.mean_move = if moved.is_empty() { 0.0 } else { moved.iter().sum::<f64>() / moved.len() as f64 };
+        self.repair.mean_move = if moved.is_empty() {
+            0.0
+        } else {
+            moved.iter().sum::<f64>() / moved.len() as f64
+        };
         self.repair.max_move = moves.fold(0.0, f64::max);
         self.repair.inside_after = out.report.inside;
         self.bound = out.vertices;
-        self.anchors = distance_map(self.stacked.as_ref().unwrap_or(&self.body), &self.bound, self.options.anchor);
+        self.anchors = distance_map(
+            self.stacked.as_ref().unwrap_or(&self.body),
+            &self.bound,
+            self.options.anchor,
+        );
         Ok(())
     }
 
@@ -178,10 +228,16 @@ impl Binding {
 
 fn check_options(o: &BindOptions) -> Result<()> {
     if !(o.clearance >= 0.0 && o.clearance < 0.1) {
-        return Err(Error::InvalidOption(format!("clearance must be in [0, 0.1) metres, got {}", o.clearance)));
+        return Err(Error::InvalidOption(format!(
+            "clearance must be in [0, 0.1) metres, got {}",
+            o.clearance
+        )));
     }
     if !(o.threshold > 0.0 && o.threshold < 1.0) {
-        return Err(Error::InvalidOption(format!("threshold must be in (0, 1), got {}", o.threshold)));
+        return Err(Error::InvalidOption(format!(
+            "threshold must be in (0, 1), got {}",
+            o.threshold
+        )));
     }
     Ok(())
 }
@@ -213,7 +269,13 @@ pub fn distance_map(body: &Surface, x: &[DVec3], rule: AnchorRule) -> Vec<Anchor
             let t = body.tangent(tri, n);
             let b = n.cross(t);
             let o = p - q;
-            Anchor { tri, bary, local: DVec3::new(o.dot(t), o.dot(b), o.dot(n)), offset: o, normal: n }
+            Anchor {
+                tri,
+                bary,
+                local: DVec3::new(o.dot(t), o.dot(b), o.dot(n)),
+                offset: o,
+                normal: n,
+            }
         })
         .collect()
 }
@@ -234,12 +296,20 @@ fn repair_rest(
     let tol = opt.clearance * 1e-3;
     let mut report = RepairReport::default();
     let weight = vec![1.0; n];
-    let pa = AdjustOptions { threshold: opt.threshold, compression: 0.3, max_passes: 20, ..Default::default() };
+    let pa = AdjustOptions {
+        threshold: opt.threshold,
+        compression: 0.3,
+        max_passes: 20,
+        ..Default::default()
+    };
     for it in 0..opt.repair_iterations {
         let hits = col.hits(&x, &mut hints, opt.clearance);
         if it == 0 {
             report.inside_before = hits.iter().filter(|h| h.distance < 0.0).count();
-            report.within_clearance_before = hits.iter().filter(|h| h.distance < opt.clearance - tol).count();
+            report.within_clearance_before = hits
+                .iter()
+                .filter(|h| h.distance < opt.clearance - tol)
+                .count();
         }
         let mut pushed = 0;
         for (xi, h) in x.iter_mut().zip(&hits) {
@@ -250,7 +320,14 @@ fn repair_rest(
         }
         if !col.layers.is_empty() {
             let all = col.all_hits(&x, &mut hints);
-            pushed += recover_layer_edges(col, &mut x, &springs.edges, &all, &vec![false; n], opt.clearance);
+            pushed += recover_layer_edges(
+                col,
+                &mut x,
+                &springs.edges,
+                &all,
+                &vec![false; n],
+                opt.clearance,
+            );
         }
         report.iterations = it + 1;
         if pushed == 0 {
@@ -267,13 +344,22 @@ fn repair_rest(
     let moves: Vec<f64> = x.iter().zip(x0).map(|(a, b)| (*a - *b).length()).collect();
     let moved: Vec<f64> = moves.iter().copied().filter(|&d| d > 1e-5).collect();
     report.moved = moved.len();
-    report.mean_move = if moved.is_empty() { 0.0 } else { moved.iter().sum::<f64>() / moved.len() as f64 };
+    report.mean_move = if moved.is_empty() {
+        0.0
+    } else {
+        moved.iter().sum::<f64>() / moved.len() as f64
+    };
     report.max_move = moves.iter().copied().fold(0.0, f64::max);
     (x, report)
 }
 
 /// `steps` Jacobi steps of `D ← ½ D + ½ mean(D of neighbours)` on `D = x − x0`.
-fn smooth_displacement(x: &mut [DVec3], x0: &[DVec3], adjacency: &(Vec<u32>, Vec<u32>), steps: usize) {
+fn smooth_displacement(
+    x: &mut [DVec3],
+    x0: &[DVec3],
+    adjacency: &(Vec<u32>, Vec<u32>),
+    steps: usize,
+) {
     let (off, nb) = adjacency;
     let mut d: Vec<DVec3> = x.iter().zip(x0).map(|(a, b)| *a - *b).collect();
     for _ in 0..steps {

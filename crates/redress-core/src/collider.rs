@@ -31,12 +31,20 @@ pub struct Colliders<'a> {
 impl<'a> Colliders<'a> {
     /// The body alone.
     pub fn body(body: &'a Surface) -> Self {
-        Self { body, layers: &[], reach: LAYER_REACH }
+        Self {
+            body,
+            layers: &[],
+            reach: LAYER_REACH,
+        }
     }
 
     /// The body with `layers` over it.
     pub fn new(body: &'a Surface, layers: &'a [Surface]) -> Self {
-        Self { body, layers, reach: LAYER_REACH }
+        Self {
+            body,
+            layers,
+            reach: LAYER_REACH,
+        }
     }
 
     /// Number of surfaces `S` (body + layers).
@@ -97,7 +105,9 @@ impl<'a> Colliders<'a> {
         if self.layers.is_empty() {
             return self.body.signed_closest(p, hints.first().copied());
         }
-        let hs: Vec<SignedHit> = (0..self.count()).map(|k| self.closest_on(k, p, hints.get(k).copied())).collect();
+        let hs: Vec<SignedHit> = (0..self.count())
+            .map(|k| self.closest_on(k, p, hints.get(k).copied()))
+            .collect();
         self.pick(&hs, clearance)
     }
 
@@ -126,9 +136,7 @@ impl<'a> Colliders<'a> {
         let hits: Vec<SignedHit> = x
             .par_iter()
             .zip(hints.par_chunks(s))
-            .flat_map_iter(|(&p, h)| {
-                (0..s).map(move |k| self.closest_on(k, p, Some(h[k])))
-            })
+            .flat_map_iter(|(&p, h)| (0..s).map(move |k| self.closest_on(k, p, Some(h[k]))))
             .collect();
         for (h, r) in hints.iter_mut().zip(&hits) {
             *h = r.hit.tri;
@@ -143,7 +151,10 @@ impl<'a> Colliders<'a> {
             return crate::recover::signed_hits(self.body, x, hints);
         }
         let s = self.count();
-        self.all_hits(x, hints).par_chunks(s).map(|hs| self.pick(hs, clearance)).collect()
+        self.all_hits(x, hints)
+            .par_chunks(s)
+            .map(|hs| self.pick(hs, clearance))
+            .collect()
     }
 }
 

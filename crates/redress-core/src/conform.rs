@@ -33,7 +33,10 @@ pub fn conform_point(body: &Surface, a: &Anchor, rule: RotationRule) -> DVec3 {
 
 /// Conform every garment vertex `(n, 3)`.
 pub fn conform(body: &Surface, anchors: &[Anchor], rule: RotationRule) -> Vec<DVec3> {
-    anchors.par_iter().map(|a| conform_point(body, a, rule)).collect()
+    anchors
+        .par_iter()
+        .map(|a| conform_point(body, a, rule))
+        .collect()
 }
 
 /// Where a vertex pinched in a body self-contact goes: its conformed position, lifted

@@ -2,11 +2,11 @@
 //! one linearised step per time step solved by [`crate::pcg`], with the paper's strain
 //! control by initial-velocity adjustment folded into the collision response.
 
+use crate::collider::Colliders;
 use crate::error::{Error, Result};
 use crate::mesh::edge_triangles;
 use crate::pcg::{pcg, BlockMatrix};
 use crate::position_adjust::{position_adjust_in, AdjustOptions, Plane, Springs};
-use crate::collider::Colliders;
 use crate::surface::Surface;
 use glam::{DMat3, DVec3};
 
@@ -72,7 +72,13 @@ impl DrapeOptions {
 
     /// Stretchy knit sportswear: a quarter of the stiffness.
     pub fn stretchy() -> Self {
-        Self { stretch_stiffness: 100.0, shear_stiffness: 10.0, bend_stiffness: 0.5, density: 0.2, ..Self::woven() }
+        Self {
+            stretch_stiffness: 100.0,
+            shear_stiffness: 10.0,
+            bend_stiffness: 0.5,
+            density: 0.2,
+            ..Self::woven()
+        }
     }
 
     /// Check ranges.
@@ -84,13 +90,21 @@ impl DrapeOptions {
         ];
         for (name, v) in positive {
             if !(v > 0.0 && v.is_finite()) {
-                return Err(Error::InvalidOption(format!("drape {name} must be positive, got {v}")));
+                return Err(Error::InvalidOption(format!(
+                    "drape {name} must be positive, got {v}"
+                )));
             }
         }
-        let nonneg = [("shear_stiffness", self.shear_stiffness), ("bend_stiffness", self.bend_stiffness), ("damping", self.damping)];
+        let nonneg = [
+            ("shear_stiffness", self.shear_stiffness),
+            ("bend_stiffness", self.bend_stiffness),
+            ("damping", self.damping),
+        ];
         for (name, v) in nonneg {
             if !(v >= 0.0 && v.is_finite()) {
-                return Err(Error::InvalidOption(format!("drape {name} must be >= 0, got {v}")));
+                return Err(Error::InvalidOption(format!(
+                    "drape {name} must be >= 0, got {v}"
+                )));
             }
         }
         if !(0.0..=1.0).contains(&self.compression_stiffness) {
@@ -100,7 +114,10 @@ impl DrapeOptions {
             )));
         }
         if !(0.0..=1.0).contains(&self.friction) {
-            return Err(Error::InvalidOption(format!("friction must be in [0, 1], got {}", self.friction)));
+            return Err(Error::InvalidOption(format!(
+                "friction must be in [0, 1], got {}",
+                self.friction
+            )));
         }
         if self.gravity.iter().any(|g| !g.is_finite()) {
             return Err(Error::InvalidOption("gravity must be finite".into()));
@@ -148,7 +165,12 @@ impl DrapeModel {
                 area[i as usize] += s;
             }
         }
-        let mut ends: Vec<([u32; 2], f64, u8)> = edges.edges.iter().zip(&edges.rest).map(|(e, &l)| (*e, l, 0)).collect();
+        let mut ends: Vec<([u32; 2], f64, u8)> = edges
+            .edges
+            .iter()
+            .zip(&edges.rest)
+            .map(|(e, &l)| (*e, l, 0))
+            .collect();
         // Cross springs between the two vertices opposite each interior edge: shear when the
         // edge is the diagonal of a quad (longest edge of both triangles), else bending.
         for (e, tris) in edges.edges.iter().zip(edge_triangles(faces, &edges.edges)) {
@@ -165,7 +187,10 @@ impl DrapeModel {
             }
             let le = (rest[e[1] as usize] - rest[e[0] as usize]).length();
             let longest = |o: u32| {
-                let (a, b) = ((rest[o as usize] - rest[e[0] as usize]).length(), (rest[o as usize] - rest[e[1] as usize]).length());
+                let (a, b) = (
+                    (rest[o as usize] - rest[e[0] as usize]).length(),
+                    (rest[o as usize] - rest[e[1] as usize]).length(),
+                );
                 le >= a && le >= b
             };
             let kind = if longest(o1) && longest(o2) { 1 } else { 2 };
@@ -176,11 +201,25 @@ impl DrapeModel {
         let springs = ends
             .into_iter()
             .map(|(e, l, kind)| {
-                let slots = [matrix.slot(e[0], e[1]).unwrap_or(0), matrix.slot(e[1], e[0]).unwrap_or(0)];
-                Spring { ends: e, rest: l, kind, slots }
+                let slots = [
+                    matrix.slot(e[0], e[1]).unwrap_or(0),
+                    matrix.slot(e[1], e[0]).unwrap_or(0),
+                ];
+                Spring {
+                    ends: e,
+                    rest: l,
+                    kind,
+                    slots,
+                }
             })
             .collect();
-        Self { springs, n_stretch: edges.edges.len(), area, edges: edges.clone(), matrix }
+        Self {
+            springs,
+            n_stretch: edges.edges.len(),
+            area,
+            edges: edges.clone(),
+            matrix,
+        }
     }
 }
 
@@ -193,13 +232,30 @@ impl DrapeModel {
         let list: Vec<Spring> = springs
             .iter()
             .map(|&(e, rest, kind)| {
-                let slots = [matrix.slot(e[0], e[1]).unwrap_or(0), matrix.slot(e[1], e[0]).unwrap_or(0)];
-                Spring { ends: e, rest, kind, slots }
+                let slots = [
+                    matrix.slot(e[0], e[1]).unwrap_or(0),
+                    matrix.slot(e[1], e[0]).unwrap_or(0),
+                ];
+                Spring {
+                    ends: e,
+                    rest,
+                    kind,
+                    slots,
+                }
             })
             .collect();
         let stretch: Vec<&Spring> = list.iter().filter(|s| s.kind == 0).collect();
-        let edges = Springs { edges: stretch.iter().map(|s| s.ends).collect(), rest: stretch.iter().map(|s| s.rest).collect() };
-        Self { n_stretch: edges.edges.len(), springs: list, area, edges, matrix }
+        let edges = Springs {
+            edges: stretch.iter().map(|s| s.ends).collect(),
+            rest: stretch.iter().map(|s| s.rest).collect(),
+        };
+        Self {
+            n_stretch: edges.edges.len(),
+            springs: list,
+            area,
+            edges,
+            matrix,
+        }
     }
 
     /// Total energy `½ Σ m |v|² + ½ Σ k (l − l0)² − Σ m g·x` of state `(x, v)` under `opt`.
@@ -211,9 +267,17 @@ impl DrapeModel {
             e += 0.5 * m * v[i].length_squared() - m * g.dot(x[i]);
         }
         for s in &self.springs {
-            let k = [opt.stretch_stiffness, opt.shear_stiffness, opt.bend_stiffness][s.kind.min(2) as usize];
+            let k = [
+                opt.stretch_stiffness,
+                opt.shear_stiffness,
+                opt.bend_stiffness,
+            ][s.kind.min(2) as usize];
             let l = (x[s.ends[1] as usize] - x[s.ends[0] as usize]).length();
-            let k = if l < s.rest { k * opt.compression_stiffness } else { k };
+            let k = if l < s.rest {
+                k * opt.compression_stiffness
+            } else {
+                k
+            };
             e += 0.5 * k * (l - s.rest).powi(2);
         }
         e
@@ -251,7 +315,17 @@ pub fn drape(
     threshold: f64,
     opt: &DrapeOptions,
 ) -> DrapeReport {
-    drape_in(model, Colliders::body(body), x, v, hints, pinned, clearance, threshold, opt)
+    drape_in(
+        model,
+        Colliders::body(body),
+        x,
+        v,
+        hints,
+        pinned,
+        clearance,
+        threshold,
+        opt,
+    )
 }
 
 /// [`drape`] against the body and layers of `col`; `hints` `(n, S)`.
@@ -270,7 +344,11 @@ pub fn drape_in(
     let n = x.len();
     let h = opt.dt;
     let g = DVec3::from_array(opt.gravity);
-    let mass: Vec<f64> = model.area.iter().map(|a| (a * opt.density).max(1e-9)).collect();
+    let mass: Vec<f64> = model
+        .area
+        .iter()
+        .map(|a| (a * opt.density).max(1e-9))
+        .collect();
     let free: Vec<bool> = pinned.iter().map(|p| !p).collect();
     let mut report = DrapeReport::default();
     let mut f = vec![DVec3::ZERO; n];
@@ -280,11 +358,20 @@ pub fn drape_in(
         let t0 = std::time::Instant::now();
         assemble(model, x, v, &mass, g, h, opt, &mut f, &mut rhs);
         dv.iter_mut().for_each(|d| *d = DVec3::ZERO);
-        let cg = pcg(&model.matrix, &rhs, &mut dv, &free, opt.cg_iterations, opt.cg_tolerance);
+        let cg = pcg(
+            &model.matrix,
+            &rhs,
+            &mut dv,
+            &free,
+            opt.cg_iterations,
+            opt.cg_tolerance,
+        );
         for i in 0..n {
             v[i] = if pinned[i] { DVec3::ZERO } else { v[i] + dv[i] };
         }
-        let contacts = respond(model, col, x, v, hints, pinned, clearance, threshold, h, opt);
+        let contacts = respond(
+            model, col, x, v, hints, pinned, clearance, threshold, h, opt,
+        );
         report.steps += 1;
         report.cg_iterations.push(cg.iterations);
         report.cg_residuals.push(cg.relative_residual);
@@ -333,7 +420,11 @@ fn assemble(
         // Cloth buckles instead of resisting compression (Choi & Ko 2002): a compressed
         // spring pushes back with a small share of its stiffness, so it does not fold
         // the mesh at its own scale.
-        let k = if l < s.rest { k * opt.compression_stiffness } else { k };
+        let k = if l < s.rest {
+            k * opt.compression_stiffness
+        } else {
+            k
+        };
         let kd = k * opt.damping;
         let u = d / l;
         let uu = DMat3::from_cols(u * u.x, u * u.y, u * u.z);
@@ -378,7 +469,14 @@ fn respond(
     let n = x.len();
     let mut p: Vec<DVec3> = (0..n).map(|i| x[i] + v[i] * h).collect();
     let weight: Vec<f64> = pinned.iter().map(|&q| if q { 0.0 } else { 1.0 }).collect();
-    let pa = AdjustOptions { threshold, compression: opt.compression, max_passes: opt.strain_passes, omega: 1.0, tolerance: 1e-4, stop_on_stall: false };
+    let pa = AdjustOptions {
+        threshold,
+        compression: opt.compression,
+        max_passes: opt.strain_passes,
+        omega: 1.0,
+        tolerance: 1e-4,
+        stop_on_stall: false,
+    };
     let mut normal = vec![None; n];
     let mut contacts = 0;
     // Strain control within the body's collision planes, then the exact collision response.
@@ -386,7 +484,13 @@ fn respond(
     let planes: Vec<Option<Plane>> = near
         .iter()
         .zip(pinned)
-        .map(|(h, &pin)| (!pin && h.distance < 0.03).then_some(Plane { point: h.hit.point, normal: h.normal, offset: clearance }))
+        .map(|(h, &pin)| {
+            (!pin && h.distance < 0.03).then_some(Plane {
+                point: h.hit.point,
+                normal: h.normal,
+                offset: clearance,
+            })
+        })
         .collect();
     position_adjust_in(&mut p, &model.edges, &weight, &pa, &planes);
     // The planes bound every predicted vertex after adjustment; the vertices resting on

@@ -2,15 +2,17 @@
 //! and penetration recovery until both hold, then (optionally) drape.
 
 use crate::bind::Binding;
+use crate::collider::Colliders;
 use crate::conform::{conform, pin_point, RotationRule};
 use crate::drape::{drape_in, DrapeModel, DrapeOptions, DrapeReport};
 use crate::error::{Error, Result};
 use crate::position_adjust::{position_adjust_in, AdjustOptions, Plane};
-use crate::collider::Colliders;
-use crate::recover::{recover_vertices_from, recover_edges, recover_layer_edges, recover_vertices_in};
+use crate::recover::{
+    recover_edges, recover_layer_edges, recover_vertices_from, recover_vertices_in,
+};
 use crate::stretch::{percentile, stretch};
-use crate::untangle::{anchor_normals, untangle};
 use crate::surface::{SignedHit, Surface};
+use crate::untangle::{anchor_normals, untangle};
 use glam::DVec3;
 use std::time::Instant;
 
@@ -94,7 +96,8 @@ pub struct DressOutput {
     pub velocities: Vec<DVec3>,
     /// Pinched vertices `(n,)`.
     pub pinched: Vec<bool>,
-    /// Milliseconds per stage: conform, position_adjust, recovery, drape, total.
+    /// Milliseconds per stage: refit (body to the pose), conform, position_adjust,
+    /// recovery, drape, total.
     pub timings_ms: Vec<(&'static str, f64)>,
     /// Quality figures.
     pub report: DressReport,
@@ -137,11 +140,22 @@ impl Binding {
             .iter()
             .flat_map(|a| (0..s).map(move |k| if k == 0 && a.tri < nb { a.tri } else { 0 }))
             .collect();
-        DressState { body: self.body.clone(), layers: self.layers.clone(), stacked: self.stacked.clone(), hints, drape: None }
+        DressState {
+            body: self.body.clone(),
+            layers: self.layers.clone(),
+            stacked: self.stacked.clone(),
+            hints,
+            drape: None,
+        }
     }
 
     /// Dress the posed body `posed` `(nb, 3)` (same topology as the rest body).
-    pub fn dress(&self, posed: &[DVec3], opt: &DressOptions, state: &mut DressState) -> Result<DressOutput> {
+    pub fn dress(
+        &self,
+        posed: &[DVec3],
+        opt: &DressOptions,
+        state: &mut DressState,
+    ) -> Result<DressOutput> {
         self.dress_warm(posed, opt, state, None).map(|(out, _)| out)
     }
 
@@ -186,6 +200,7 @@ impl Binding {
             }
             st.set_positions(&all, "posed layers")?;
         }
+        let t_refit = ms(t_total);
         let body = &state.body;
         let col = Colliders::new(body, &state.layers);
         let anchor = state.stacked.as_ref().unwrap_or(body);
@@ -198,9 +213,11 @@ impl Binding {
         let conformed = conform(anchor, &self.anchors, opt.rotation);
         let mut x = match warm {
             // Carry the previous frame's correction over the conformed pose.
-            Some(w) if w.vertices.len() == n && w.conformed.len() == n => {
-                conformed.iter().zip(w.vertices.iter().zip(w.conformed)).map(|(c, (v, pc))| *c + (*v - *pc)).collect()
-            }
+            Some(w) if w.vertices.len() == n && w.conformed.len() == n => conformed
+                .iter()
+                .zip(w.vertices.iter().zip(w.conformed))
+                .map(|(c, (v, pc))| *c + (*v - *pc))
+                .collect(),
             _ => conformed.clone(),
         };
         let t_conform = ms(t);
@@ -208,7 +225,15 @@ impl Binding {
         let mut pinned = vec![false; n];
         let normals = if opt.untangle_iterations > 0 && self.facing.len() == self.faces.len() {
             let normals = anchor_normals(anchor, &self.anchors);
-            untangle(&mut x, &self.faces, &self.facing, &normals, &self.adjacency, &pinned, opt.untangle_iterations);
+            untangle(
+                &mut x,
+                &self.faces,
+                &self.facing,
+                &normals,
+                &self.adjacency,
+                &pinned,
+                opt.untangle_iterations,
+            );
             Some(normals)
         } else {
             None
@@ -233,8 +258,23 @@ impl Binding {
         let hints = &mut state.hints;
         let mut t_pa = 0.0;
         let mut t_rec = 0.0;
-        let ctx = Rounds { binding: self, col, opt, pa: &pa, pin: &pin, normals: normals.as_deref() };
-        ctx.run(&mut x, hints, &mut pinned, opt.rounds, &mut report, &mut t_pa, &mut t_rec);
+        let ctx = Rounds {
+            binding: self,
+            col,
+            opt,
+            pa: &pa,
+            pin: &pin,
+            normals: normals.as_deref(),
+        };
+        ctx.run(
+            &mut x,
+            hints,
+            &mut pinned,
+            opt.rounds,
+            &mut report,
+            &mut t_pa,
+            &mut t_rec,
+        );
 
         let t = Instant::now();
         let mut velocities = match warm {
@@ -242,29 +282,70 @@ impl Binding {
             _ => vec![DVec3::ZERO; n],
         };
         if opt.drape.steps > 0 {
-            let model = state.drape.get_or_insert_with(|| DrapeModel::new(&self.rest, &self.faces, &self.springs));
-            report.drape = drape_in(model, col, &mut x, &mut velocities, hints, &pinned, opt.clearance, opt.threshold, &DrapeOptions { compression: opt.compression, ..opt.drape });
+            let model = state
+                .drape
+                .get_or_insert_with(|| DrapeModel::new(&self.rest, &self.faces, &self.springs));
+            report.drape = drape_in(
+                model,
+                col,
+                &mut x,
+                &mut velocities,
+                hints,
+                &pinned,
+                opt.clearance,
+                opt.threshold,
+                &DrapeOptions {
+                    compression: opt.compression,
+                    ..opt.drape
+                },
+            );
             // The drape keeps vertices out; one more round keeps edges out too.
-            ctx.run(&mut x, hints, &mut pinned, 1, &mut report, &mut t_pa, &mut t_rec);
+            ctx.run(
+                &mut x,
+                hints,
+                &mut pinned,
+                1,
+                &mut report,
+                &mut t_pa,
+                &mut t_rec,
+            );
         }
         let t_drape = ms(t);
 
         let hits = col.hits(&x, hints, 0.0);
         report.pinched = pinned.iter().filter(|&&p| p).count();
-        report.inside = hits.iter().zip(&pinned).filter(|(h, &p)| !p && h.distance < 0.0).count();
-        report.min_distance =
-            hits.iter().zip(&pinned).filter(|(_, &p)| !p).map(|(h, _)| h.distance).fold(f64::INFINITY, f64::min);
+        report.inside = hits
+            .iter()
+            .zip(&pinned)
+            .filter(|(h, &p)| !p && h.distance < 0.0)
+            .count();
+        report.min_distance = hits
+            .iter()
+            .zip(&pinned)
+            .filter(|(_, &p)| !p)
+            .map(|(h, _)| h.distance)
+            .fold(f64::INFINITY, f64::min);
         let s = stretch(&x, &self.springs);
         report.stretch_p99 = percentile(&s, 99.0);
         report.stretch_max = s.iter().copied().fold(0.0, f64::max);
         let timings_ms = vec![
+            ("refit", t_refit),
             ("conform", t_conform),
             ("position_adjust", t_pa),
             ("recovery", t_rec),
             ("drape", t_drape),
             ("total", ms(t_total)),
         ];
-        Ok((DressOutput { vertices: x, velocities, pinched: pinned, timings_ms, report }, conformed))
+        Ok((
+            DressOutput {
+                vertices: x,
+                velocities,
+                pinched: pinned,
+                timings_ms,
+                report,
+            },
+            conformed,
+        ))
     }
 }
 
@@ -275,7 +356,11 @@ fn collision_planes(hits: &[SignedHit], pinned: &[bool], clearance: f64) -> Vec<
     hits.iter()
         .zip(pinned)
         .map(|(h, &p)| {
-            (!p && h.distance < REACH).then_some(Plane { point: h.hit.point, normal: h.normal, offset: clearance })
+            (!p && h.distance < REACH).then_some(Plane {
+                point: h.hit.point,
+                normal: h.normal,
+                offset: clearance,
+            })
         })
         .collect()
 }
@@ -316,7 +401,15 @@ impl Rounds<'_> {
             let r = position_adjust_in(x, springs, &weight, self.pa, &planes);
             if let Some(normals) = self.normals {
                 let b = self.binding;
-                untangle(x, &b.faces, &b.facing, normals, &b.adjacency, pinned, opt.untangle_iterations);
+                untangle(
+                    x,
+                    &b.faces,
+                    &b.facing,
+                    normals,
+                    &b.adjacency,
+                    pinned,
+                    opt.untangle_iterations,
+                );
             }
             report.adjust_passes += r.passes;
             report.adjust_residual = r.residual;
@@ -324,7 +417,8 @@ impl Rounds<'_> {
 
             let t = Instant::now();
             let found = col.hits(x, hints, opt.clearance);
-            let (c, after) = recover_vertices_from(col, x, hints, pinned, opt.clearance, self.pin, found);
+            let (c, after) =
+                recover_vertices_from(col, x, hints, pinned, opt.clearance, self.pin, found);
             hits = after;
             let mut edges = 0;
             if opt.edge_recovery {
@@ -332,7 +426,8 @@ impl Rounds<'_> {
                 edges = recover_edges(col.body, x, &springs.edges, &d, pinned, opt.clearance);
                 if s > 1 {
                     let all = col.all_hits(x, hints);
-                    edges += recover_layer_edges(col, x, &springs.edges, &all, pinned, opt.clearance);
+                    edges +=
+                        recover_layer_edges(col, x, &springs.edges, &all, pinned, opt.clearance);
                 }
             }
             *t_rec += ms(t);
@@ -357,13 +452,19 @@ fn ms(t: Instant) -> f64 {
 fn check_options(o: &DressOptions) -> Result<()> {
     let bad = |m: String| Err(Error::InvalidOption(m));
     if !(o.clearance >= 0.0 && o.clearance < 0.1) {
-        return bad(format!("clearance must be in [0, 0.1) metres, got {}", o.clearance));
+        return bad(format!(
+            "clearance must be in [0, 0.1) metres, got {}",
+            o.clearance
+        ));
     }
     if !(o.threshold > 0.0 && o.threshold < 1.0) {
         return bad(format!("threshold must be in (0, 1), got {}", o.threshold));
     }
     if !(0.0..1.0).contains(&o.compression) {
-        return bad(format!("compression must be in [0, 1), got {}", o.compression));
+        return bad(format!(
+            "compression must be in [0, 1), got {}",
+            o.compression
+        ));
     }
     if !(1.0..2.0).contains(&o.omega) {
         return bad(format!("omega must be in [1, 2), got {}", o.omega));

@@ -60,7 +60,8 @@ pub fn validate(positions: &[DVec3], faces: &[[u32; 3]], what: &str) -> Result<(
         let [a, b, c] = [f[0], f[1], f[2]].map(|i| positions[i as usize]);
         let area2 = (b - a).cross(c - a).length();
         let scale = (b - a).length_squared().max((c - a).length_squared());
-        if !(area2 > 1e-12 * scale) {
+        // Written so that NaN areas fail too.
+        if area2.partial_cmp(&(1e-12 * scale)) != Some(std::cmp::Ordering::Greater) {
             return Err(Error::InvalidMesh(format!(
                 "{what} face {t} is degenerate (zero area)"
             )));
@@ -83,9 +84,7 @@ pub fn validate_positions(positions: &[DVec3], what: &str) -> Result<()> {
 pub fn unique_edges(faces: &[[u32; 3]]) -> Vec<[u32; 2]> {
     let mut e: Vec<[u32; 2]> = faces
         .iter()
-        .flat_map(|f| {
-            [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])].map(|(a, b)| [a.min(b), a.max(b)])
-        })
+        .flat_map(|f| [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])].map(|(a, b)| [a.min(b), a.max(b)]))
         .collect();
     e.sort_unstable();
     e.dedup();

@@ -43,12 +43,20 @@ impl BlockMatrix {
             offsets.push(cols.len() as u32);
         }
         let nnz = cols.len();
-        Self { diag: vec![DMat3::ZERO; n], offsets, cols, vals: vec![DMat3::ZERO; nnz] }
+        Self {
+            diag: vec![DMat3::ZERO; n],
+            offsets,
+            cols,
+            vals: vec![DMat3::ZERO; nnz],
+        }
     }
 
     /// Slot of block `(i, j)` in `vals`.
     pub fn slot(&self, i: u32, j: u32) -> Option<usize> {
-        let (s, e) = (self.offsets[i as usize] as usize, self.offsets[i as usize + 1] as usize);
+        let (s, e) = (
+            self.offsets[i as usize] as usize,
+            self.offsets[i as usize + 1] as usize,
+        );
         self.cols[s..e].binary_search(&j).ok().map(|k| s + k)
     }
 
@@ -71,20 +79,28 @@ impl BlockMatrix {
             }
         };
         if y.len() < SERIAL_BELOW {
-            y.chunks_mut(CHUNK).enumerate().for_each(|(c, ys)| row(c, ys));
+            y.chunks_mut(CHUNK)
+                .enumerate()
+                .for_each(|(c, ys)| row(c, ys));
         } else {
-            y.par_chunks_mut(CHUNK).enumerate().for_each(|(c, ys)| row(c, ys));
+            y.par_chunks_mut(CHUNK)
+                .enumerate()
+                .for_each(|(c, ys)| row(c, ys));
         }
     }
 }
 
 /// Deterministic parallel dot product of two `(n, 3)` arrays.
 pub fn dot(a: &[DVec3], b: &[DVec3]) -> f64 {
-    let chunk = |(x, y): (&[DVec3], &[DVec3])| -> f64 { x.iter().zip(y).map(|(p, q)| p.dot(*q)).sum() };
+    let chunk =
+        |(x, y): (&[DVec3], &[DVec3])| -> f64 { x.iter().zip(y).map(|(p, q)| p.dot(*q)).sum() };
     let partial: Vec<f64> = if a.len() < SERIAL_BELOW {
         a.chunks(CHUNK).zip(b.chunks(CHUNK)).map(chunk).collect()
     } else {
-        a.par_chunks(CHUNK).zip(b.par_chunks(CHUNK)).map(chunk).collect()
+        a.par_chunks(CHUNK)
+            .zip(b.par_chunks(CHUNK))
+            .map(chunk)
+            .collect()
     };
     partial.iter().sum()
 }
@@ -100,13 +116,32 @@ pub struct CgReport {
 
 /// Solve `A x = b` for `x` (start from `x` as given) with block-Jacobi preconditioned CG.
 /// Entries with `free[i] == false` are held at their start value (the constraint filter).
-pub fn pcg(a: &BlockMatrix, b: &[DVec3], x: &mut [DVec3], free: &[bool], max_iter: usize, tol: f64) -> CgReport {
+pub fn pcg(
+    a: &BlockMatrix,
+    b: &[DVec3],
+    x: &mut [DVec3],
+    free: &[bool],
+    max_iter: usize,
+    tol: f64,
+) -> CgReport {
     let n = b.len();
-    let filter = |v: &mut [DVec3]| v.iter_mut().zip(free).for_each(|(vi, &f)| if !f { *vi = DVec3::ZERO });
+    let filter = |v: &mut [DVec3]| {
+        v.iter_mut().zip(free).for_each(|(vi, &f)| {
+            if !f {
+                *vi = DVec3::ZERO
+            }
+        })
+    };
     let precond: Vec<DMat3> = a
         .diag
         .iter()
-        .map(|d| if d.determinant().abs() > 1e-300 { d.inverse() } else { DMat3::IDENTITY })
+        .map(|d| {
+            if d.determinant().abs() > 1e-300 {
+                d.inverse()
+            } else {
+                DMat3::IDENTITY
+            }
+        })
         .collect();
     let mut r = vec![DVec3::ZERO; n];
     a.mul(x, &mut r);
@@ -120,7 +155,10 @@ pub fn pcg(a: &BlockMatrix, b: &[DVec3], x: &mut [DVec3], free: &[bool], max_ite
     let mut p = z.clone();
     let mut rz = dot(&r, &z);
     let mut q = vec![DVec3::ZERO; n];
-    let mut report = CgReport { iterations: 0, relative_residual: dot(&r, &r).sqrt() / bnorm };
+    let mut report = CgReport {
+        iterations: 0,
+        relative_residual: dot(&r, &r).sqrt() / bnorm,
+    };
     for it in 0..max_iter {
         if report.relative_residual <= tol {
             break;
@@ -134,13 +172,20 @@ pub fn pcg(a: &BlockMatrix, b: &[DVec3], x: &mut [DVec3], free: &[bool], max_ite
         let alpha = rz / pq;
         x.iter_mut().zip(&p).for_each(|(xi, pi)| *xi += *pi * alpha);
         r.iter_mut().zip(&q).for_each(|(ri, qi)| *ri -= *qi * alpha);
-        z.iter_mut().zip(r.iter().zip(&precond)).for_each(|(zi, (ri, m))| *zi = *m * *ri);
+        z.iter_mut()
+            .zip(r.iter().zip(&precond))
+            .for_each(|(zi, (ri, m))| *zi = *m * *ri);
         filter(&mut z);
         let rz_new = dot(&r, &z);
         let beta = rz_new / rz;
         rz = rz_new;
-        p.iter_mut().zip(&z).for_each(|(pi, zi)| *pi = *zi + *pi * beta);
-        report = CgReport { iterations: it + 1, relative_residual: dot(&r, &r).sqrt() / bnorm };
+        p.iter_mut()
+            .zip(&z)
+            .for_each(|(pi, zi)| *pi = *zi + *pi * beta);
+        report = CgReport {
+            iterations: it + 1,
+            relative_residual: dot(&r, &r).sqrt() / bnorm,
+        };
     }
     report
 }

@@ -15,7 +15,12 @@ pub enum Feature {
 
 /// The closest point on triangle `(a, b, c)` to `p`: `(point, barycentric [wa, wb, wc], feature)`.
 #[inline]
-pub fn closest_point_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVec3, [f64; 3], Feature) {
+pub fn closest_point_on_triangle(
+    p: DVec3,
+    a: DVec3,
+    b: DVec3,
+    c: DVec3,
+) -> (DVec3, [f64; 3], Feature) {
     let ab = b - a;
     let ac = c - a;
     let ap = p - a;

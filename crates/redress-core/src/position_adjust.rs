@@ -44,7 +44,14 @@ pub struct AdjustOptions {
 
 impl Default for AdjustOptions {
     fn default() -> Self {
-        Self { threshold: 0.01, compression: 0.01, max_passes: 200, omega: 1.5, tolerance: 1e-4, stop_on_stall: false }
+        Self {
+            threshold: 0.01,
+            compression: 0.01,
+            max_passes: 200,
+            omega: 1.5,
+            tolerance: 1e-4,
+            stop_on_stall: false,
+        }
     }
 }
 
@@ -92,7 +99,6 @@ pub fn position_adjust_in(
     opt: &AdjustOptions,
     planes: &[Option<Plane>],
 ) -> AdjustReport {
-
     let mut report = AdjustReport::default();
     // Stop early once the worst violation stalls: where the constraints conflict (a
     // garment that must stretch over an LBS artefact) more passes only cost time.
@@ -123,7 +129,11 @@ pub fn position_adjust_in(
             }
             // Overshoot into the band, never past its middle.
             let goal = target + (target - l) * (opt.omega - 1.0).clamp(0.0, 0.99);
-            let goal = if l2 > max2 { goal.max(l0) } else { goal.min(l0) };
+            let goal = if l2 > max2 {
+                goal.max(l0)
+            } else {
+                goal.min(l0)
+            };
             let corr = d * ((l - goal) / (l * wsum));
             x[i] += corr * wi;
             x[j] -= corr * wj;
@@ -136,7 +146,11 @@ pub fn position_adjust_in(
                 }
             }
         }
-        report = AdjustReport { passes: pass + 1, residual: worst, violations };
+        report = AdjustReport {
+            passes: pass + 1,
+            residual: worst,
+            violations,
+        };
         if violations == 0 {
             break;
         }
@@ -162,7 +176,11 @@ pub fn residual(x: &[DVec3], springs: &Springs, threshold: f64, compression: f64
         .map(|(e, &l0)| {
             let l = (x[e[1] as usize] - x[e[0] as usize]).length();
             let s = l / l0 - 1.0;
-            if s > 0.0 { (s - threshold).max(0.0) } else { (-s - compression).max(0.0) }
+            if s > 0.0 {
+                (s - threshold).max(0.0)
+            } else {
+                (-s - compression).max(0.0)
+            }
         })
         .fold(0.0, f64::max)
 }
@@ -198,7 +216,11 @@ mod tests {
         assert!(r.residual <= 1e-4, "{r:?}");
         for (e, &l0) in springs.edges.iter().zip(&springs.rest) {
             let l = (x[e[1] as usize] - x[e[0] as usize]).length();
-            assert!((l / l0 - 1.0).abs() <= 0.01 + 1e-4, "strain {}", l / l0 - 1.0);
+            assert!(
+                (l / l0 - 1.0).abs() <= 0.01 + 1e-4,
+                "strain {}",
+                l / l0 - 1.0
+            );
         }
     }
 

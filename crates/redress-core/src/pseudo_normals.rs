@@ -4,6 +4,7 @@
 
 use crate::mesh::TriMesh;
 use glam::DVec3;
+use rayon::prelude::*;
 use std::collections::HashMap;
 
 /// Normals of a mesh, all unit length.
@@ -49,37 +50,45 @@ impl PseudoNormals {
 
     /// Recompute in place for new positions.
     pub fn update(&mut self, mesh: &TriMesh, neighbours: &[[u32; 3]]) {
-        let m = mesh.faces.len();
+        // Per face: unit normal and the three corner angles (the costly part: in parallel).
+        let per_face: Vec<(DVec3, [f64; 3])> = (0..mesh.faces.len())
+            .into_par_iter()
+            .map(|t| {
+                let p = mesh.corners(t);
+                let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+                let angle = |k: usize| {
+                    let e1 = (p[(k + 1) % 3] - p[k]).normalize_or_zero();
+                    let e2 = (p[(k + 2) % 3] - p[k]).normalize_or_zero();
+                    e1.dot(e2).clamp(-1.0, 1.0).acos()
+                };
+                (n, [angle(0), angle(1), angle(2)])
+            })
+            .collect();
         self.face.clear();
-        self.face.extend((0..m).map(|t| {
-            let [a, b, c] = mesh.corners(t);
-            (b - a).cross(c - a).normalize_or_zero()
-        }));
+        self.face.extend(per_face.iter().map(|f| f.0));
         self.vertex.clear();
         self.vertex.resize(mesh.positions.len(), DVec3::ZERO);
-        for t in 0..m {
-            let f = mesh.faces[t];
-            let p = mesh.corners(t);
+        for (f, (n, w)) in mesh.faces.iter().zip(&per_face) {
             for k in 0..3 {
-                let e1 = (p[(k + 1) % 3] - p[k]).normalize_or_zero();
-                let e2 = (p[(k + 2) % 3] - p[k]).normalize_or_zero();
-                let angle = e1.dot(e2).clamp(-1.0, 1.0).acos();
-                self.vertex[f[k] as usize] += self.face[t] * angle;
+                self.vertex[f[k] as usize] += *n * w[k];
             }
         }
         for v in &mut self.vertex {
             *v = v.normalize_or_zero();
         }
-        self.edge.clear();
-        self.edge.extend((0..m).map(|t| {
-            let mut e = [self.face[t]; 3];
-            for k in 0..3 {
-                let o = neighbours[t][k];
-                if o != u32::MAX {
-                    e[k] = (self.face[t] + self.face[o as usize]).normalize_or_zero();
+        let face = &self.face;
+        self.edge = (0..mesh.faces.len())
+            .into_par_iter()
+            .map(|t| {
+                let mut e = [face[t]; 3];
+                for k in 0..3 {
+                    let o = neighbours[t][k];
+                    if o != u32::MAX {
+                        e[k] = (face[t] + face[o as usize]).normalize_or_zero();
+                    }
                 }
-            }
-            e
-        }));
+                e
+            })
+            .collect();
     }
 }

@@ -49,7 +49,14 @@ pub fn recover_vertices(
     clearance: f64,
     pin_target: PinTargets<'_>,
 ) -> RecoverCount {
-    recover_vertices_in(Colliders::body(surface), x, hints, pinned, clearance, pin_target)
+    recover_vertices_in(
+        Colliders::body(surface),
+        x,
+        hints,
+        pinned,
+        clearance,
+        pin_target,
+    )
 }
 
 /// [`recover_vertices`] against every surface of `col`: each vertex is pushed out of the
@@ -100,7 +107,11 @@ pub fn recover_vertices_from(
             }
             // Pinched only where body parts overlap; a layer still violated is left to the
             // edge recovery and the next round.
-            let again = if s == 1 { col.body.signed_closest(target, Some(h.hit.tri)) } else { col.body.signed_closest(target, Some(hint[0])) };
+            let again = if s == 1 {
+                col.body.signed_closest(target, Some(h.hit.tri))
+            } else {
+                col.body.signed_closest(target, Some(hint[0]))
+            };
             if again.distance < 0.0 {
                 Some((pin_target(i), true))
             } else {
@@ -147,7 +158,9 @@ pub fn recover_edges(
             if buf.len() < 2 {
                 return None;
             }
-            let (lo, hi) = buf.iter().fold((1.0f64, 0.0f64), |(lo, hi), &s| (lo.min(s), hi.max(s)));
+            let (lo, hi) = buf
+                .iter()
+                .fold((1.0f64, 0.0f64), |(lo, hi), &s| (lo.min(s), hi.max(s)));
             let mid = a + (b - a) * (0.5 * (lo + hi));
             let h = surface.signed_closest(mid, None);
             (h.distance < clearance).then(|| h.hit.point + h.normal * clearance - mid)
@@ -219,12 +232,17 @@ pub fn recover_layer_edges(
                         out[0] = Some((v as u32, c + n * clearance - p));
                     }
                 } else {
-                    let (lo, hi) = buf.iter().fold((1.0f64, 0.0f64), |(lo, hi), &(t, _)| (lo.min(t), hi.max(t)));
+                    let (lo, hi) = buf
+                        .iter()
+                        .fold((1.0f64, 0.0f64), |(lo, hi), &(t, _)| (lo.min(t), hi.max(t)));
                     let mid = a + d * (0.5 * (lo + hi));
                     let h = col.closest_on(k, mid, Some(buf[0].1));
                     if h.distance < clearance {
                         let p = h.hit.point + h.normal * clearance - mid;
-                        out = [(!pinned[i]).then_some((i as u32, p)), (!pinned[j]).then_some((j as u32, p))];
+                        out = [
+                            (!pinned[i]).then_some((i as u32, p)),
+                            (!pinned[j]).then_some((j as u32, p)),
+                        ];
                     }
                 }
                 break;

@@ -49,7 +49,13 @@ impl Surface {
                 }
             }
         }
-        Self { mesh, bvh, normals, neighbours, border }
+        Self {
+            mesh,
+            bvh,
+            normals,
+            neighbours,
+            border,
+        }
     }
 
     /// Move to a new pose of the same topology: refit the boxes, recompute the normals.
@@ -80,7 +86,12 @@ impl Surface {
         };
         let d = hit.sq_dist.sqrt();
         let side = (p - hit.point).dot(normal);
-        SignedHit { hit, distance: if side < 0.0 { -d } else { d }, normal, surface: 0 }
+        SignedHit {
+            hit,
+            distance: if side < 0.0 { -d } else { d },
+            normal,
+            surface: 0,
+        }
     }
 
     /// Whether the closest feature of `hit` lies on the mesh border (an open edge or one
@@ -120,7 +131,9 @@ impl Surface {
         let t = e - n * n.dot(e);
         t.try_normalize().unwrap_or_else(|| {
             let e = c - a;
-            (e - n * n.dot(e)).try_normalize().unwrap_or_else(|| n.any_orthonormal_vector())
+            (e - n * n.dot(e))
+                .try_normalize()
+                .unwrap_or_else(|| n.any_orthonormal_vector())
         })
     }
 }

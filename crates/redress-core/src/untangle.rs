@@ -14,7 +14,8 @@ pub fn facing(x: &[DVec3], faces: &[[u32; 3]], normals: &[DVec3]) -> Vec<i8> {
         .iter()
         .map(|f| {
             let n = face_normal(x, f);
-            let r = (normals[f[0] as usize] + normals[f[1] as usize] + normals[f[2] as usize]).normalize_or_zero();
+            let r = (normals[f[0] as usize] + normals[f[1] as usize] + normals[f[2] as usize])
+                .normalize_or_zero();
             let c = n.dot(r);
             if c > 0.3 {
                 1
@@ -34,7 +35,10 @@ fn face_normal(x: &[DVec3], f: &[u32; 3]) -> DVec3 {
 
 /// The smooth body normal at every anchor on `body` `(n, 3)`.
 pub fn anchor_normals(body: &Surface, anchors: &[Anchor]) -> Vec<DVec3> {
-    anchors.iter().map(|a| body.smooth_normal(a.tri, a.bary)).collect()
+    anchors
+        .iter()
+        .map(|a| body.smooth_normal(a.tri, a.bary))
+        .collect()
 }
 
 /// Move the corners of overturned faces towards their neighbours' mean, at most
@@ -63,10 +67,10 @@ pub fn untangle(
     for _ in 0..iterations {
         let mut mark = vec![false; x.len()];
         left = 0;
-        for t in 0..faces.len() {
+        for (t, f) in faces.iter().enumerate() {
             if overturned(x, t) {
                 left += 1;
-                for &v in &faces[t] {
+                for &v in f {
                     mark[v as usize] = true;
                 }
             }
@@ -78,7 +82,12 @@ pub fn untangle(
             .filter(|&i| mark[i] && !pinned[i])
             .filter_map(|i| {
                 let r = &nb[off[i] as usize..off[i + 1] as usize];
-                (!r.is_empty()).then(|| (i, r.iter().map(|&j| x[j as usize]).sum::<DVec3>() / r.len() as f64))
+                (!r.is_empty()).then(|| {
+                    (
+                        i,
+                        r.iter().map(|&j| x[j as usize]).sum::<DVec3>() / r.len() as f64,
+                    )
+                })
             })
             .collect();
         for (i, p) in moved {

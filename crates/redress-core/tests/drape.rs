@@ -16,16 +16,26 @@ fn far_body() -> Surface {
 }
 
 fn opts() -> DrapeOptions {
-    DrapeOptions { gravity: [0.0, 0.0, 0.0], friction: 0.0, compression: 0.99, compression_stiffness: 1.0, ..DrapeOptions::woven() }
+    DrapeOptions {
+        gravity: [0.0, 0.0, 0.0],
+        friction: 0.0,
+        compression: 0.99,
+        compression_stiffness: 1.0,
+        ..DrapeOptions::woven()
+    }
 }
 
 #[test]
 fn hanging_chain_reaches_static_elongation() {
     let n = 8;
     let (l0, k, area, density, g) = (0.05, 20.0, 0.01, 0.2, 9.81);
-    let springs: Vec<([u32; 2], f64, u8)> = (0..n - 1).map(|i| ([i as u32, i as u32 + 1], l0, 0)).collect();
+    let springs: Vec<([u32; 2], f64, u8)> = (0..n - 1)
+        .map(|i| ([i as u32, i as u32 + 1], l0, 0))
+        .collect();
     let mut model = DrapeModel::from_springs(vec![area; n], &springs);
-    let mut x: Vec<DVec3> = (0..n).map(|i| DVec3::new(0.0, -(i as f64) * l0, 0.0)).collect();
+    let mut x: Vec<DVec3> = (0..n)
+        .map(|i| DVec3::new(0.0, -(i as f64) * l0, 0.0))
+        .collect();
     let mut v = vec![DVec3::ZERO; n];
     let mut pinned = vec![false; n];
     pinned[0] = true;
@@ -41,7 +51,17 @@ fn hanging_chain_reaches_static_elongation() {
         ..opts()
     };
     let mut hints = vec![0; n];
-    drape(&mut model, &far_body(), &mut x, &mut v, &mut hints, &pinned, 0.002, 10.0, &o);
+    drape(
+        &mut model,
+        &far_body(),
+        &mut x,
+        &mut v,
+        &mut hints,
+        &pinned,
+        0.002,
+        10.0,
+        &o,
+    );
     let m = area * density;
     for j in 0..n - 1 {
         let below = (n - 1 - j) as f64;
@@ -85,8 +105,21 @@ fn flat_sheet_at_rest_stays_at_rest() {
     let mut x = m.positions.clone();
     let mut v = vec![DVec3::ZERO; x.len()];
     let mut hints = vec![0; x.len()];
-    let o = DrapeOptions { steps: 100, ..opts() };
-    drape(&mut model, &far_body(), &mut x, &mut v, &mut hints, &vec![false; m.positions.len()], 0.002, 0.01, &o);
+    let o = DrapeOptions {
+        steps: 100,
+        ..opts()
+    };
+    drape(
+        &mut model,
+        &far_body(),
+        &mut x,
+        &mut v,
+        &mut hints,
+        &vec![false; m.positions.len()],
+        0.002,
+        0.01,
+        &o,
+    );
     for (a, b) in x.iter().zip(&m.positions) {
         assert!((*a - *b).length() < 1e-12);
     }
@@ -98,17 +131,53 @@ fn energy_of_a_free_sheet_does_not_grow() {
     let m = sheet(8, 8, 0.02);
     let mut model = sheet_model(&m);
     let mut g = rng(4);
-    let mut x: Vec<DVec3> = m.positions.iter().map(|p| *p + DVec3::new(g.gen_range(-2e-3..2e-3), g.gen_range(-2e-3..2e-3), g.gen_range(-2e-3..2e-3))).collect();
-    let mut v: Vec<DVec3> = (0..x.len()).map(|_| DVec3::new(g.gen_range(-0.1..0.1), g.gen_range(-0.1..0.1), g.gen_range(-0.1..0.1))).collect();
-    let o = DrapeOptions { steps: 1, cg_tolerance: 1e-12, cg_iterations: 500, ..opts() };
+    let mut x: Vec<DVec3> = m
+        .positions
+        .iter()
+        .map(|p| {
+            *p + DVec3::new(
+                g.gen_range(-2e-3..2e-3),
+                g.gen_range(-2e-3..2e-3),
+                g.gen_range(-2e-3..2e-3),
+            )
+        })
+        .collect();
+    let mut v: Vec<DVec3> = (0..x.len())
+        .map(|_| {
+            DVec3::new(
+                g.gen_range(-0.1..0.1),
+                g.gen_range(-0.1..0.1),
+                g.gen_range(-0.1..0.1),
+            )
+        })
+        .collect();
+    let o = DrapeOptions {
+        steps: 1,
+        cg_tolerance: 1e-12,
+        cg_iterations: 500,
+        ..opts()
+    };
     let mut hints = vec![0; x.len()];
     let pinned = vec![false; x.len()];
     let mut e = model.energy(&x, &v, &o);
     let e0 = e;
     for step in 0..1000 {
-        drape(&mut model, &far_body(), &mut x, &mut v, &mut hints, &pinned, 0.002, 10.0, &o);
+        drape(
+            &mut model,
+            &far_body(),
+            &mut x,
+            &mut v,
+            &mut hints,
+            &pinned,
+            0.002,
+            10.0,
+            &o,
+        );
         let e1 = model.energy(&x, &v, &o);
-        assert!(e1 <= e * (1.0 + 1e-9) + 1e-15, "energy grew at step {step}: {e} -> {e1}");
+        assert!(
+            e1 <= e * (1.0 + 1e-9) + 1e-15,
+            "energy grew at step {step}: {e} -> {e1}"
+        );
         e = e1;
     }
     assert!(e < 0.5 * e0, "backward Euler should dissipate");
@@ -123,9 +192,23 @@ fn strain_control_holds_a_spring_pulled_apart_hard() {
     let mut hints = vec![0; 2];
     let o = DrapeOptions { steps: 1, ..opts() };
     for _ in 0..20 {
-        drape(&mut model, &far_body(), &mut x, &mut v, &mut hints, &[false, false], 0.002, 0.01, &o);
+        drape(
+            &mut model,
+            &far_body(),
+            &mut x,
+            &mut v,
+            &mut hints,
+            &[false, false],
+            0.002,
+            0.01,
+            &o,
+        );
         let l = (x[1] - x[0]).length();
-        assert!((l / 0.05 - 1.0).abs() <= 0.01 + 1e-6, "strain {}", l / 0.05 - 1.0);
+        assert!(
+            (l / 0.05 - 1.0).abs() <= 0.01 + 1e-6,
+            "strain {}",
+            l / 0.05 - 1.0
+        );
     }
 }
 
@@ -169,13 +252,16 @@ fn cg_matches_a_dense_solve() {
     let mut rhs: Vec<f64> = b.iter().flat_map(|p| p.to_array()).collect();
     let k = 3 * n;
     for c in 0..k {
-        let p = (c..k).max_by(|&i, &j| m[i][c].abs().total_cmp(&m[j][c].abs())).unwrap();
+        let p = (c..k)
+            .max_by(|&i, &j| m[i][c].abs().total_cmp(&m[j][c].abs()))
+            .unwrap();
         m.swap(c, p);
         rhs.swap(c, p);
         for r in c + 1..k {
             let f = m[r][c] / m[c][c];
-            for cc in c..k {
-                m[r][cc] -= f * m[c][cc];
+            let pivot = m[c].clone();
+            for (x, p) in m[r][c..k].iter_mut().zip(&pivot[c..k]) {
+                *x -= f * p;
             }
             rhs[r] -= f * rhs[c];
         }
@@ -197,14 +283,30 @@ fn drape_is_bit_identical_across_thread_counts() {
     let m = sheet(20, 20, 0.01);
     let body = Surface::new(sphere(DVec3::new(0.1, -0.1, 0.1), 0.1, 16, 24));
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
         pool.install(|| {
             let mut model = sheet_model(&m);
             let mut x = m.positions.clone();
             let mut v = vec![DVec3::ZERO; x.len()];
             let mut hints = vec![0; x.len()];
-            let o = DrapeOptions { steps: 10, ..DrapeOptions::woven() };
-            drape(&mut model, &body, &mut x, &mut v, &mut hints, &vec![false; m.positions.len()], 0.002, 0.01, &o);
+            let o = DrapeOptions {
+                steps: 10,
+                ..DrapeOptions::woven()
+            };
+            drape(
+                &mut model,
+                &body,
+                &mut x,
+                &mut v,
+                &mut hints,
+                &vec![false; m.positions.len()],
+                0.002,
+                0.01,
+                &o,
+            );
             x
         })
     };

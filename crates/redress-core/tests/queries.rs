@@ -13,7 +13,10 @@ fn closest_point_matches_brute_force_on_random_meshes() {
     for seed in 0..3 {
         let mesh = soup(seed, 400);
         let bvh = Bvh::build(&mesh);
-        for (k, p) in random_points(seed + 10, 300, -0.3, 1.3).into_iter().enumerate() {
+        for (k, p) in random_points(seed + 10, 300, -0.3, 1.3)
+            .into_iter()
+            .enumerate()
+        {
             let brute = (0..mesh.faces.len())
                 .map(|t| {
                     let [a, b, c] = mesh.corners(t);
@@ -22,7 +25,10 @@ fn closest_point_matches_brute_force_on_random_meshes() {
                 .fold(f64::INFINITY, f64::min);
             let hint = Some((k * 7 % mesh.faces.len()) as u32);
             let hit = bvh.closest_point(&mesh, p, hint);
-            assert!((hit.sq_dist - brute).abs() <= 1e-12 * (1.0 + brute), "seed {seed} point {k}");
+            assert!(
+                (hit.sq_dist - brute).abs() <= 1e-12 * (1.0 + brute),
+                "seed {seed} point {k}"
+            );
             assert!(((hit.point - p).length_squared() - hit.sq_dist).abs() < 1e-12);
         }
     }
@@ -71,7 +77,11 @@ fn closest_vertex_matches_brute_force() {
     let mesh = sphere(DVec3::new(0.1, 0.2, 0.3), 0.8, 12, 20);
     let bvh = Bvh::build(&mesh);
     for p in random_points(8, 200, -1.5, 1.5) {
-        let brute = mesh.positions.iter().map(|v| (*v - p).length_squared()).fold(f64::INFINITY, f64::min);
+        let brute = mesh
+            .positions
+            .iter()
+            .map(|v| (*v - p).length_squared())
+            .fold(f64::INFINITY, f64::min);
         assert!((bvh.closest_vertex(&mesh, p).2 - brute).abs() < 1e-14);
     }
 }
@@ -79,7 +89,12 @@ fn closest_vertex_matches_brute_force() {
 #[test]
 fn winding_number_is_one_inside_zero_outside() {
     let mesh = sphere(DVec3::ZERO, 1.0, 20, 32);
-    let pts = vec![DVec3::ZERO, DVec3::new(0.5, 0.2, -0.3), DVec3::new(2.0, 0.0, 0.0), DVec3::new(0.0, -3.0, 1.0)];
+    let pts = vec![
+        DVec3::ZERO,
+        DVec3::new(0.5, 0.2, -0.3),
+        DVec3::new(2.0, 0.0, 0.0),
+        DVec3::new(0.0, -3.0, 1.0),
+    ];
     let w = winding_numbers(&mesh, &pts);
     assert!((w[0] - 1.0).abs() < 1e-9 && (w[1] - 1.0).abs() < 1e-9);
     assert!(w[2].abs() < 1e-9 && w[3].abs() < 1e-9);

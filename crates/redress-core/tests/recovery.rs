@@ -18,7 +18,11 @@ fn check_recovery(mesh: TriMesh, pts: Vec<DVec3>) {
     let mut hints = vec![0; x.len()];
     let hits = signed_hits(&s, &x, &mut hints);
     for (h, w) in hits.iter().zip(&w0) {
-        assert_eq!(h.distance < 0.0, *w > 0.5, "pseudo-normal sign disagrees with the winding number");
+        assert_eq!(
+            h.distance < 0.0,
+            *w > 0.5,
+            "pseudo-normal sign disagrees with the winding number"
+        );
     }
     let mut pinned = vec![false; x.len()];
     let keep = |i: usize| pts[i];
@@ -32,7 +36,10 @@ fn check_recovery(mesh: TriMesh, pts: Vec<DVec3>) {
 
 #[test]
 fn recovery_empties_a_sphere() {
-    check_recovery(sphere(DVec3::ZERO, 0.1, 24, 32), random_points(1, 500, -0.15, 0.15));
+    check_recovery(
+        sphere(DVec3::ZERO, 0.1, 24, 32),
+        random_points(1, 500, -0.15, 0.15),
+    );
 }
 
 #[test]

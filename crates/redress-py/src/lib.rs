@@ -3,7 +3,10 @@
 //! `CoreError("<kind>: <message>")`, mapped to typed exceptions by `redress.errors`;
 //! a panic is caught and reported the same way, never as a Rust panic.
 
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyUntypedArrayMethods,
+};
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
@@ -13,7 +16,17 @@ use redress_core::{DVec3, TriMesh};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::Mutex;
 
-create_exception!(_core, CoreError, PyException, "An error reported by the redress core.");
+/// A 1-D numpy array owned by Python.
+type Arr1<'py, T> = Bound<'py, PyArray1<T>>;
+/// A 2-D numpy array owned by Python.
+type Arr2<'py, T> = Bound<'py, PyArray2<T>>;
+
+create_exception!(
+    _core,
+    CoreError,
+    PyException,
+    "An error reported by the redress core."
+);
 
 fn err(e: core::Error) -> PyErr {
     CoreError::new_err(e.to_string())
@@ -27,8 +40,14 @@ fn opt_err(m: String) -> PyErr {
 fn run<T: Send>(py: Python<'_>, f: impl FnOnce() -> core::Result<T> + Send) -> PyResult<T> {
     py.allow_threads(|| catch_unwind(AssertUnwindSafe(f)))
         .map_err(|p| {
-            let msg = p.downcast_ref::<String>().cloned().or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()));
-            CoreError::new_err(format!("internal: {}", msg.unwrap_or_else(|| "unexpected failure".into())))
+            let msg = p
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()));
+            CoreError::new_err(format!(
+                "internal: {}",
+                msg.unwrap_or_else(|| "unexpected failure".into())
+            ))
         })?
         .map_err(err)
 }
@@ -36,16 +55,24 @@ fn run<T: Send>(py: Python<'_>, f: impl FnOnce() -> core::Result<T> + Send) -> P
 fn points(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<DVec3>> {
     let s = a.shape();
     if s[1] != 3 {
-        return Err(CoreError::new_err(format!("invalid_mesh: {what} must have shape (n, 3), got ({}, {})", s[0], s[1])));
+        return Err(CoreError::new_err(format!(
+            "invalid_mesh: {what} must have shape (n, 3), got ({}, {})",
+            s[0], s[1]
+        )));
     }
     let v = a.as_array();
-    Ok((0..s[0]).map(|i| DVec3::new(v[[i, 0]], v[[i, 1]], v[[i, 2]])).collect())
+    Ok((0..s[0])
+        .map(|i| DVec3::new(v[[i, 0]], v[[i, 1]], v[[i, 2]]))
+        .collect())
 }
 
 fn faces(a: &PyReadonlyArray2<'_, i64>, what: &str) -> PyResult<Vec<[u32; 3]>> {
     let s = a.shape();
     if s[1] != 3 {
-        return Err(CoreError::new_err(format!("invalid_mesh: {what} faces must have shape (m, 3), got ({}, {})", s[0], s[1])));
+        return Err(CoreError::new_err(format!(
+            "invalid_mesh: {what} faces must have shape (m, 3), got ({}, {})",
+            s[0], s[1]
+        )));
     }
     let f = a.as_array();
     let mut out = Vec::with_capacity(s[0]);
@@ -54,7 +81,9 @@ fn faces(a: &PyReadonlyArray2<'_, i64>, what: &str) -> PyResult<Vec<[u32; 3]>> {
         for k in 0..3 {
             let i = f[[t, k]];
             if !(0..u32::MAX as i64).contains(&i) {
-                return Err(CoreError::new_err(format!("invalid_mesh: {what} face {t} has an invalid index {i}")));
+                return Err(CoreError::new_err(format!(
+                    "invalid_mesh: {what} face {t} has an invalid index {i}"
+                )));
             }
             tri[k] = i as u32;
         }
@@ -63,12 +92,16 @@ fn faces(a: &PyReadonlyArray2<'_, i64>, what: &str) -> PyResult<Vec<[u32; 3]>> {
     Ok(out)
 }
 
-fn to_py<'py>(py: Python<'py>, v: &[DVec3]) -> PyResult<Bound<'py, PyArray2<f64>>> {
+fn to_py<'py>(py: Python<'py>, v: &[DVec3]) -> PyResult<Arr2<'py, f64>> {
     let flat: Vec<f64> = v.iter().flat_map(|p| p.to_array()).collect();
     flat.into_pyarray(py).reshape([v.len(), 3])
 }
 
-fn mesh(v: &PyReadonlyArray2<'_, f64>, f: &PyReadonlyArray2<'_, i64>, what: &str) -> PyResult<TriMesh> {
+fn mesh(
+    v: &PyReadonlyArray2<'_, f64>,
+    f: &PyReadonlyArray2<'_, i64>,
+    what: &str,
+) -> PyResult<TriMesh> {
     TriMesh::new(points(v, what)?, faces(f, what)?, what).map_err(err)
 }
 
@@ -80,12 +113,17 @@ struct Opts<'a, 'py> {
 
 impl<'a, 'py> Opts<'a, 'py> {
     fn new(d: Option<&'a Bound<'py, PyDict>>) -> Self {
-        Self { d, used: Vec::new() }
+        Self {
+            d,
+            used: Vec::new(),
+        }
     }
     fn get<T: for<'b> FromPyObject<'b>>(&mut self, key: &str, default: T) -> PyResult<T> {
         self.used.push(key.to_string());
         match self.d.map(|d| d.get_item(key)).transpose()?.flatten() {
-            Some(v) if !v.is_none() => v.extract().map_err(|_| opt_err(format!("option {key} has the wrong type"))),
+            Some(v) if !v.is_none() => v
+                .extract()
+                .map_err(|_| opt_err(format!("option {key} has the wrong type"))),
             _ => Ok(default),
         }
     }
@@ -109,7 +147,11 @@ fn bind_options(o: Option<&Bound<'_, PyDict>>) -> PyResult<core::BindOptions> {
     let anchor = match anchor.as_str() {
         "surface" => core::AnchorRule::Surface,
         "vertex" => core::AnchorRule::Vertex,
-        a => return Err(opt_err(format!("anchor must be 'surface' or 'vertex', got {a:?}"))),
+        a => {
+            return Err(opt_err(format!(
+                "anchor must be 'surface' or 'vertex', got {a:?}"
+            )))
+        }
     };
     let out = core::BindOptions {
         anchor,
@@ -127,7 +169,11 @@ fn drape_options(r: &mut Opts<'_, '_>) -> PyResult<core::DrapeOptions> {
     let d = match preset.as_str() {
         "woven" => core::DrapeOptions::woven(),
         "stretchy" => core::DrapeOptions::stretchy(),
-        p => return Err(opt_err(format!("fabric must be 'woven' or 'stretchy', got {p:?}"))),
+        p => {
+            return Err(opt_err(format!(
+                "fabric must be 'woven' or 'stretchy', got {p:?}"
+            )))
+        }
     };
     Ok(core::DrapeOptions {
         steps: r.get("drape_steps", d.steps)?,
@@ -154,7 +200,11 @@ fn dress_options(o: Option<&Bound<'_, PyDict>>) -> PyResult<(core::DressOptions,
     let rotation = match rotation.as_str() {
         "frame" => core::RotationRule::Frame,
         "normal" => core::RotationRule::Normal,
-        a => return Err(opt_err(format!("rotation must be 'frame' or 'normal', got {a:?}"))),
+        a => {
+            return Err(opt_err(format!(
+                "rotation must be 'frame' or 'normal', got {a:?}"
+            )))
+        }
     };
     let out = core::DressOptions {
         rotation,
@@ -174,13 +224,18 @@ fn dress_options(o: Option<&Bound<'_, PyDict>>) -> PyResult<(core::DressOptions,
 }
 
 /// Run `f` on `threads` threads (0 = all cores).
-fn with_threads<T: Send>(threads: usize, f: impl FnOnce() -> core::Result<T> + Send) -> core::Result<T> {
+fn with_threads<T: Send>(
+    threads: usize,
+    f: impl FnOnce() -> core::Result<T> + Send,
+) -> core::Result<T> {
     if threads == 0 {
         return f();
     }
     match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
         Ok(pool) => pool.install(f),
-        Err(e) => Err(core::Error::InvalidOption(format!("cannot start {threads} threads: {e}"))),
+        Err(e) => Err(core::Error::InvalidOption(format!(
+            "cannot start {threads} threads: {e}"
+        ))),
     }
 }
 
@@ -203,7 +258,14 @@ fn report_dict<'py>(py: Python<'py>, out: &core::DressOutput) -> PyResult<Bound<
     d.set_item("rounds", r.rounds)?;
     d.set_item("recovered_vertices", r.recovered_vertices)?;
     d.set_item("recovered_edges", r.recovered_edges)?;
-    d.set_item("min_distance", if r.min_distance.is_finite() { r.min_distance } else { 0.0 })?;
+    d.set_item(
+        "min_distance",
+        if r.min_distance.is_finite() {
+            r.min_distance
+        } else {
+            0.0
+        },
+    )?;
     d.set_item("drape_steps", r.drape.steps)?;
     d.set_item("cg_iterations", r.drape.cg_iterations.clone())?;
     d.set_item("cg_residuals", r.drape.cg_residuals.clone())?;
@@ -243,20 +305,30 @@ impl Binding {
 
     /// The garment after the rest repair `(n, 3)` float64, metres.
     #[getter]
-    fn bound_vertices<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn bound_vertices<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py, f64>> {
         to_py(py, &self.inner.bound)
     }
 
     /// Unique garment edges `(e, 2)` int64.
     #[getter]
-    fn edges<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
-        let flat: Vec<i64> = self.inner.springs.edges.iter().flat_map(|e| [e[0] as i64, e[1] as i64]).collect();
-        flat.into_pyarray(py).reshape([self.inner.springs.edges.len(), 2])
+    fn edges<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py, i64>> {
+        let flat: Vec<i64> = self
+            .inner
+            .springs
+            .edges
+            .iter()
+            .flat_map(|e| [e[0] as i64, e[1] as i64])
+            .collect();
+        flat.into_pyarray(py)
+            .reshape([self.inner.springs.edges.len(), 2])
     }
 
     /// Distance map: body triangle `(n,)`, barycentric `(n, 3)`, local offset `(n, 3)`.
     #[getter]
-    fn anchors<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
+    fn anchors<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Arr1<'py, i64>, Arr2<'py, f64>, Arr2<'py, f64>)> {
         let a = &self.inner.anchors;
         let tri: Vec<i64> = a.iter().map(|x| x.tri as i64).collect();
         let bary: Vec<DVec3> = a.iter().map(|x| DVec3::from_array(x.bary)).collect();
@@ -300,7 +372,11 @@ impl Binding {
         py: Python<'py>,
         body_vertices: PyReadonlyArray2<'py, f64>,
         options: Option<&Bound<'py, PyDict>>,
-        warm: Option<(PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, f64>)>,
+        warm: Option<(
+            PyReadonlyArray2<'py, f64>,
+            PyReadonlyArray2<'py, f64>,
+            PyReadonlyArray2<'py, f64>,
+        )>,
         layers: Option<Vec<PyReadonlyArray2<'py, f64>>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let posed = points(&body_vertices, "posed body")?;
@@ -310,15 +386,25 @@ impl Binding {
         }
         let (opt, threads) = dress_options(options)?;
         let warm = match warm {
-            Some((v, c, u)) => Some((points(&v, "warm vertices")?, points(&c, "warm conformed")?, points(&u, "warm velocities")?)),
+            Some((v, c, u)) => Some((
+                points(&v, "warm vertices")?,
+                points(&c, "warm conformed")?,
+                points(&u, "warm velocities")?,
+            )),
             None => None,
         };
         let inner = &self.inner;
         let state = &self.state;
         let (out, conformed) = run(py, move || {
             with_threads(threads, || {
-                let mut st = state.lock().map_err(|_| core::Error::InvalidOption("binding state poisoned".into()))?;
-                let w = warm.as_ref().map(|(v, c, u)| core::WarmStart { vertices: v, conformed: c, velocities: u });
+                let mut st = state
+                    .lock()
+                    .map_err(|_| core::Error::InvalidOption("binding state poisoned".into()))?;
+                let w = warm.as_ref().map(|(v, c, u)| core::WarmStart {
+                    vertices: v,
+                    conformed: c,
+                    velocities: u,
+                });
                 let ls: Vec<&[DVec3]> = ls.iter().map(|l| l.as_slice()).collect();
                 inner.dress_layered(&posed, &ls, &opt, &mut st, w)
             })
@@ -346,7 +432,7 @@ fn signed_distance<'py>(
     vertices: PyReadonlyArray2<'py, f64>,
     faces_: PyReadonlyArray2<'py, i64>,
     query: PyReadonlyArray2<'py, f64>,
-) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray2<f64>>)> {
+) -> PyResult<(Arr1<'py, f64>, Arr1<'py, i64>, Arr2<'py, f64>)> {
     let m = mesh(&vertices, &faces_, "mesh")?;
     let q = points(&query, "points")?;
     let hits = run(py, move || {
@@ -368,10 +454,12 @@ fn winding_number<'py>(
     vertices: PyReadonlyArray2<'py, f64>,
     faces_: PyReadonlyArray2<'py, i64>,
     query: PyReadonlyArray2<'py, f64>,
-) -> PyResult<Bound<'py, PyArray1<f64>>> {
+) -> PyResult<Arr1<'py, f64>> {
     let m = mesh(&vertices, &faces_, "mesh")?;
     let q = points(&query, "points")?;
-    let w = run(py, move || Ok(core::winding_number::winding_numbers(&m, &q)))?;
+    let w = run(py, move || {
+        Ok(core::winding_number::winding_numbers(&m, &q))
+    })?;
     Ok(w.into_pyarray(py))
 }
 
@@ -383,11 +471,13 @@ fn segments_cross<'py>(
     faces_: PyReadonlyArray2<'py, i64>,
     a: PyReadonlyArray2<'py, f64>,
     b: PyReadonlyArray2<'py, f64>,
-) -> PyResult<Bound<'py, PyArray1<bool>>> {
+) -> PyResult<Arr1<'py, bool>> {
     let m = mesh(&vertices, &faces_, "mesh")?;
     let (a, b) = (points(&a, "segment starts")?, points(&b, "segment ends")?);
     if a.len() != b.len() {
-        return Err(CoreError::new_err("mismatch: segment starts and ends differ in count"));
+        return Err(CoreError::new_err(
+            "mismatch: segment starts and ends differ in count",
+        ));
     }
     let out = run(py, move || {
         use rayon::prelude::*;
@@ -417,37 +507,56 @@ fn position_adjust<'py>(
     threshold: f64,
     max_passes: usize,
     omega: f64,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyDict>)> {
+) -> PyResult<(Arr2<'py, f64>, Bound<'py, PyDict>)> {
     let mut p = points(&x, "positions")?;
     let n = p.len();
     let e = edges.as_array();
     if e.shape()[1] != 2 {
-        return Err(CoreError::new_err("invalid_mesh: edges must have shape (e, 2)"));
+        return Err(CoreError::new_err(
+            "invalid_mesh: edges must have shape (e, 2)",
+        ));
     }
     let mut list = Vec::with_capacity(e.shape()[0]);
     for k in 0..e.shape()[0] {
         let (i, j) = (e[[k, 0]], e[[k, 1]]);
         if i < 0 || j < 0 || i as usize >= n || j as usize >= n {
-            return Err(CoreError::new_err(format!("invalid_mesh: edge {k} indexes past the {n} vertices")));
+            return Err(CoreError::new_err(format!(
+                "invalid_mesh: edge {k} indexes past the {n} vertices"
+            )));
         }
         list.push([i as u32, j as u32]);
     }
     let rest = rest.as_array().to_vec();
     let w = weight.as_array().to_vec();
     if rest.len() != list.len() || w.len() != n {
-        return Err(CoreError::new_err("mismatch: rest lengths must be (e,) and weights (n,)"));
+        return Err(CoreError::new_err(
+            "mismatch: rest lengths must be (e,) and weights (n,)",
+        ));
     }
     if rest.iter().any(|&l| !(l > 0.0 && l.is_finite())) {
-        return Err(CoreError::new_err("invalid_mesh: rest lengths must be positive and finite"));
+        return Err(CoreError::new_err(
+            "invalid_mesh: rest lengths must be positive and finite",
+        ));
     }
-    if !(threshold > 0.0 && threshold < 1.0) || !(1.0..2.0).contains(&omega) {
-        return Err(opt_err("threshold must be in (0, 1) and omega in [1, 2)".into()));
+    if threshold <= 0.0 || threshold >= 1.0 || threshold.is_nan() || !(1.0..2.0).contains(&omega) {
+        return Err(opt_err(
+            "threshold must be in (0, 1) and omega in [1, 2)".into(),
+        ));
     }
     let rep = run(py, || {
         core::mesh::validate_positions(&p, "positions")?;
         let springs = core::position_adjust::Springs { edges: list, rest };
-        let opt = core::position_adjust::AdjustOptions { threshold, compression: threshold, max_passes, omega, tolerance: 1e-4, stop_on_stall: false };
-        Ok(core::position_adjust::position_adjust(&mut p, &springs, &w, &opt))
+        let opt = core::position_adjust::AdjustOptions {
+            threshold,
+            compression: threshold,
+            max_passes,
+            omega,
+            tolerance: 1e-4,
+            stop_on_stall: false,
+        };
+        Ok(core::position_adjust::position_adjust(
+            &mut p, &springs, &w, &opt,
+        ))
     })?;
     let d = PyDict::new(py);
     d.set_item("passes", rep.passes)?;
@@ -472,7 +581,7 @@ fn drape<'py>(
     body_faces: PyReadonlyArray2<'py, i64>,
     pinned: PyReadonlyArray1<'py, bool>,
     options: Option<&Bound<'py, PyDict>>,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyDict>)> {
+) -> PyResult<(Arr2<'py, f64>, Arr2<'py, f64>, Bound<'py, PyDict>)> {
     let g = mesh(&rest, &faces_, "garment")?;
     let body = mesh(&body_vertices, &body_faces, "body")?;
     let mut px = points(&x, "positions")?;
@@ -480,7 +589,9 @@ fn drape<'py>(
     let pin = pinned.as_array().to_vec();
     let n = g.positions.len();
     if px.len() != n || pv.len() != n || pin.len() != n {
-        return Err(CoreError::new_err(format!("mismatch: positions, velocities and pinned must all have {n} rows")));
+        return Err(CoreError::new_err(format!(
+            "mismatch: positions, velocities and pinned must all have {n} rows"
+        )));
     }
     let mut r = Opts::new(options);
     let opt = drape_options(&mut r)?;
@@ -492,11 +603,16 @@ fn drape<'py>(
         core::mesh::validate_positions(&px, "positions")?;
         core::mesh::validate_positions(&pv, "velocities")?;
         let edges = core::mesh::unique_edges(&g.faces);
-        let springs = core::position_adjust::Springs { rest: core::mesh::edge_lengths(&g.positions, &edges), edges };
+        let springs = core::position_adjust::Springs {
+            rest: core::mesh::edge_lengths(&g.positions, &edges),
+            edges,
+        };
         let mut model = core::drape::DrapeModel::new(&g.positions, &g.faces, &springs);
         let surface = core::surface::Surface::new(body);
         let mut hints = vec![0u32; n];
-        Ok(core::drape::drape(&mut model, &surface, &mut px, &mut pv, &mut hints, &pin, clearance, threshold, &opt))
+        Ok(core::drape::drape(
+            &mut model, &surface, &mut px, &mut pv, &mut hints, &pin, clearance, threshold, &opt,
+        ))
     })?;
     let d = PyDict::new(py);
     d.set_item("steps", rep.steps)?;

@@ -43,7 +43,11 @@ fn build_node(
         cb.grow(centroids[p as usize]);
     }
     let index = nodes.len();
-    nodes.push(Node { bounds, start_or_right: start as u32, count: (end - start) as u32 });
+    nodes.push(Node {
+        bounds,
+        start_or_right: start as u32,
+        count: (end - start) as u32,
+    });
     if end - start <= LEAF_SIZE {
         return index;
     }
@@ -71,14 +75,21 @@ fn split(
     cb: &Aabb,
 ) -> usize {
     let ext = cb.max - cb.min;
-    let axis = if ext.x >= ext.y && ext.x >= ext.z { 0 } else if ext.y >= ext.z { 1 } else { 2 };
+    let axis = if ext.x >= ext.y && ext.x >= ext.z {
+        0
+    } else if ext.y >= ext.z {
+        1
+    } else {
+        2
+    };
     let lo = cb.min[axis];
     let w = ext[axis];
     let slice = &mut prims[start..end];
     if w <= 0.0 {
         return start + slice.len() / 2;
     }
-    let bin_of = |p: u32| (((centroids[p as usize][axis] - lo) / w * BINS as f64) as usize).min(BINS - 1);
+    let bin_of =
+        |p: u32| (((centroids[p as usize][axis] - lo) / w * BINS as f64) as usize).min(BINS - 1);
     let mut bin_box = [Aabb::EMPTY; BINS];
     let mut bin_count = [0usize; BINS];
     for &p in slice.iter() {

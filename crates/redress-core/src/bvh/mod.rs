@@ -20,7 +20,10 @@ pub struct Aabb {
 
 impl Aabb {
     /// The empty box.
-    pub const EMPTY: Aabb = Aabb { min: DVec3::splat(f64::INFINITY), max: DVec3::splat(f64::NEG_INFINITY) };
+    pub const EMPTY: Aabb = Aabb {
+        min: DVec3::splat(f64::INFINITY),
+        max: DVec3::splat(f64::NEG_INFINITY),
+    };
 
     /// Grow to contain `p`.
     #[inline]
@@ -32,7 +35,10 @@ impl Aabb {
     /// Union of two boxes.
     #[inline]
     pub fn union(&self, o: &Aabb) -> Aabb {
-        Aabb { min: self.min.min(o.min), max: self.max.max(o.max) }
+        Aabb {
+            min: self.min.min(o.min),
+            max: self.max.max(o.max),
+        }
     }
 
     /// Squared distance from `p` to the box (0 inside).

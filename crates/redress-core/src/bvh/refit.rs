@@ -18,7 +18,9 @@ impl Bvh {
                 }
                 b
             } else {
-                self.nodes[i + 1].bounds.union(&self.nodes[node.start_or_right as usize].bounds)
+                self.nodes[i + 1]
+                    .bounds
+                    .union(&self.nodes[node.start_or_right as usize].bounds)
             };
             self.nodes[i].bounds = bounds;
         }

@@ -36,7 +36,13 @@ impl Bvh {
             let (q, w, f) = closest_point_on_triangle(p, a, b, c);
             let d = (q - p).length_squared();
             if d < best.sq_dist || (d == best.sq_dist && t < best.tri) {
-                *best = ClosestHit { tri: t, bary: w, point: q, sq_dist: d, feature: f };
+                *best = ClosestHit {
+                    tri: t,
+                    bary: w,
+                    point: q,
+                    sq_dist: d,
+                    feature: f,
+                };
             }
         };
         if let Some(h) = hint {
@@ -129,7 +135,7 @@ fn slab(b: &super::Aabb, a: DVec3, inv: DVec3) -> bool {
     let lo = tmin.x.max(tmin.y).max(tmin.z).max(0.0);
     let hi = tmax.x.min(tmax.y).min(tmax.z).min(1.0);
     // NaN (a zero direction component exactly on a slab face) keeps the box: conservative.
-    !(lo > hi)
+    lo.partial_cmp(&hi) != Some(std::cmp::Ordering::Greater)
 }
 
 /// Möller–Trumbore: the parameter `s ∈ [0, 1]` where `a + s·d` crosses triangle `(p0, p1, p2)`.

@@ -16,7 +16,13 @@ pub fn sphere(c: DVec3, r: f64, rings: usize, segs: usize) -> TriMesh {
         let th = std::f64::consts::PI * i as f64 / rings as f64;
         for j in 0..segs {
             let ph = 2.0 * std::f64::consts::PI * j as f64 / segs as f64;
-            v.push(c + DVec3::new(r * th.sin() * ph.cos(), r * th.cos(), -r * th.sin() * ph.sin()));
+            v.push(
+                c + DVec3::new(
+                    r * th.sin() * ph.cos(),
+                    r * th.cos(),
+                    -r * th.sin() * ph.sin(),
+                ),
+            );
         }
     }
     v.push(c + DVec3::new(0.0, -r, 0.0));
@@ -29,7 +35,12 @@ pub fn sphere(c: DVec3, r: f64, rings: usize, segs: usize) -> TriMesh {
     }
     for i in 1..rings - 1 {
         for j in 0..segs {
-            let (a, b, cc, d) = (ring(i, j), ring(i, j + 1), ring(i + 1, j), ring(i + 1, j + 1));
+            let (a, b, cc, d) = (
+                ring(i, j),
+                ring(i, j + 1),
+                ring(i + 1, j),
+                ring(i + 1, j + 1),
+            );
             f.push([a, cc, d]);
             f.push([a, d, b]);
         }
@@ -40,7 +51,13 @@ pub fn sphere(c: DVec3, r: f64, rings: usize, segs: usize) -> TriMesh {
 /// A closed tube of radius `r` bent by `angle` radians around a circle of radius `bend`,
 /// capped at both ends.
 pub fn bent_tube(r: f64, bend: f64, angle: f64, rings: usize, segs: usize) -> TriMesh {
-    let centre = |t: f64| DVec3::new(bend * (1.0 - (angle * t).cos()), bend * (angle * t).sin(), 0.0);
+    let centre = |t: f64| {
+        DVec3::new(
+            bend * (1.0 - (angle * t).cos()),
+            bend * (angle * t).sin(),
+            0.0,
+        )
+    };
     let frame = |t: f64| {
         let tang = DVec3::new((angle * t).sin(), (angle * t).cos(), 0.0);
         let n1 = DVec3::new((angle * t).cos(), -(angle * t).sin(), 0.0);
@@ -74,7 +91,12 @@ pub fn bent_tube(r: f64, bend: f64, angle: f64, rings: usize, segs: usize) -> Tr
     }
     let mut m = TriMesh::new(v, f, "tube").expect("valid tube");
     // Orient outward: flip if the signed volume is negative.
-    let vol: f64 = (0..m.faces.len()).map(|t| { let [a, b, c] = m.corners(t); a.dot(b.cross(c)) }).sum();
+    let vol: f64 = (0..m.faces.len())
+        .map(|t| {
+            let [a, b, c] = m.corners(t);
+            a.dot(b.cross(c))
+        })
+        .sum();
     if vol < 0.0 {
         for f in &mut m.faces {
             f.swap(1, 2);
@@ -91,7 +113,13 @@ pub fn soup(seed: u64, m: usize) -> TriMesh {
     for t in 0..m {
         let c = DVec3::new(g.gen(), g.gen(), g.gen());
         for _ in 0..3 {
-            v.push(c + DVec3::new(g.gen_range(-0.1..0.1), g.gen_range(-0.1..0.1), g.gen_range(-0.1..0.1)));
+            v.push(
+                c + DVec3::new(
+                    g.gen_range(-0.1..0.1),
+                    g.gen_range(-0.1..0.1),
+                    g.gen_range(-0.1..0.1),
+                ),
+            );
         }
         f.push([3 * t as u32, 3 * t as u32 + 1, 3 * t as u32 + 2]);
     }
@@ -100,5 +128,13 @@ pub fn soup(seed: u64, m: usize) -> TriMesh {
 
 pub fn random_points(seed: u64, n: usize, lo: f64, hi: f64) -> Vec<DVec3> {
     let mut g = rng(seed);
-    (0..n).map(|_| DVec3::new(g.gen_range(lo..hi), g.gen_range(lo..hi), g.gen_range(lo..hi))).collect()
+    (0..n)
+        .map(|_| {
+            DVec3::new(
+                g.gen_range(lo..hi),
+                g.gen_range(lo..hi),
+                g.gen_range(lo..hi),
+            )
+        })
+        .collect()
 }
