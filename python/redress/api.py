@@ -210,17 +210,18 @@ class Binding:
 
         ``frames`` is a ``(f, nb, 3)`` array or any iterable of ``(nb, 3)`` positions.
         After the first frame the iteration budget is reduced (``sequence_rounds``,
-        ``sequence_adjust_passes``, ``sequence_drape_steps`` override it) and velocities
-        carry over so the drape is continuous. Yields one :class:`DressResult` per frame;
+        ``sequence_adjust_passes``, ``sequence_drape_steps`` override it; defaults 1 round,
+        40 passes, 1 drape step, measured in ``bench/SEQUENCE.md``) and velocities carry
+        over so the drape is continuous. Yields one :class:`DressResult` per frame;
         memory does not grow with the length of the sequence.
         """
         later = dict(options)
-        later["rounds"] = options.pop("sequence_rounds", later.pop("sequence_rounds", 3))
+        later["rounds"] = options.pop("sequence_rounds", later.pop("sequence_rounds", 1))
         later["adjust_passes"] = options.pop(
             "sequence_adjust_passes", later.pop("sequence_adjust_passes", 40)
         )
         later["drape_steps"] = options.pop(
-            "sequence_drape_steps", later.pop("sequence_drape_steps", 3)
+            "sequence_drape_steps", later.pop("sequence_drape_steps", 1)
         )
         prev: DressResult | None = None
         for k, frame in enumerate(frames):
