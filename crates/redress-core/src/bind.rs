@@ -98,8 +98,13 @@ pub struct Binding {
     pub rest: Vec<DVec3>,
     /// The garment after the rest repair `(n, 3)`: what the distance map was taken on.
     pub bound: Vec<DVec3>,
-    /// Edge springs with rest lengths from `rest`.
+    /// Edge springs with rest lengths from `rest`: what stretch is reported against.
     pub springs: Springs,
+    /// The springs position adjustment and the drape hold: each edge's rest length is the
+    /// longer of its length as given and as bound. A garment modelled smaller than the body
+    /// has to be stretched to fit outside it at rest; holding it to its modelled size would
+    /// only pull it into the body in every pose (and move it when the pose is the rest).
+    pub working: Springs,
     /// Vertex adjacency (offsets, neighbours).
     pub adjacency: (Vec<u32>, Vec<u32>),
     /// The distance map `(n,)`.
@@ -152,6 +157,7 @@ impl Binding {
             faces: garment.faces,
             rest: garment.positions,
             bound,
+            working: springs.clone(),
             springs,
             adjacency,
             anchors,
@@ -161,6 +167,10 @@ impl Binding {
         };
         if options.repair {
             b.settle()?;
+            let bound_len = edge_lengths(&b.bound, &b.springs.edges);
+            for (w, l) in b.working.rest.iter_mut().zip(bound_len) {
+                *w = w.max(l);
+            }
         }
         b.facing = crate::untangle::facing(
             &b.bound,

@@ -150,6 +150,8 @@ pub struct DrapeModel {
     pub area: Vec<f64>,
     /// Stretch springs for strain control.
     pub edges: Springs,
+    /// Extra force on each vertex `(n, 3)`, newtons, for the next [`drape`] (empty = none).
+    pub external: Vec<DVec3>,
     matrix: BlockMatrix,
 }
 
@@ -218,6 +220,7 @@ impl DrapeModel {
             n_stretch: edges.edges.len(),
             area,
             edges: edges.clone(),
+            external: Vec::new(),
             matrix,
         }
     }
@@ -254,6 +257,7 @@ impl DrapeModel {
             springs: list,
             area,
             edges,
+            external: Vec::new(),
             matrix,
         }
     }
@@ -397,7 +401,7 @@ fn assemble(
     let a = &mut model.matrix;
     a.clear();
     for (i, fi) in f.iter_mut().enumerate() {
-        *fi = g * mass[i];
+        *fi = g * mass[i] + model.external.get(i).copied().unwrap_or(DVec3::ZERO);
         a.diag[i] = DMat3::from_diagonal(DVec3::splat(mass[i]));
     }
     // Kx v accumulated into rhs as h² K v; start from zero.

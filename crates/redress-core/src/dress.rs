@@ -284,7 +284,8 @@ impl Binding {
         if opt.drape.steps > 0 {
             let model = state
                 .drape
-                .get_or_insert_with(|| DrapeModel::new(&self.rest, &self.faces, &self.springs));
+                .get_or_insert_with(|| DrapeModel::new(&self.bound, &self.faces, &self.working));
+            model.external = rest_load_compensation(self, anchor, &model.area, &opt.drape);
             report.drape = drape_in(
                 model,
                 col,
@@ -349,6 +350,35 @@ impl Binding {
     }
 }
 
+/// The force that held the garment in its rest shape against gravity, turned with the
+/// body: `−R_i m_i g`, `R_i` the rotation of the body's local frame at vertex `i`'s anchor
+/// from rest to pose. At rest the drape is then in equilibrium (dressing the rest pose
+/// moves nothing); in a pose only the change of gravity relative to the body acts.
+fn rest_load_compensation(
+    b: &Binding,
+    posed: &Surface,
+    area: &[f64],
+    opt: &DrapeOptions,
+) -> Vec<DVec3> {
+    let rest = b.stacked.as_ref().unwrap_or(&b.body);
+    let g = DVec3::from_array(opt.gravity);
+    b.anchors
+        .iter()
+        .zip(area)
+        .map(|(a, &ar)| {
+            let frame = |s: &Surface| {
+                let n = s.smooth_normal(a.tri, a.bary);
+                let t = s.tangent(a.tri, n);
+                (t, n.cross(t), n)
+            };
+            let (t0, b0, n0) = frame(rest);
+            let (t1, b1, n1) = frame(posed);
+            let local = DVec3::new(t0.dot(g), b0.dot(g), n0.dot(g));
+            -(t1 * local.x + b1 * local.y + n1 * local.z) * (ar * opt.density)
+        })
+        .collect()
+}
+
 /// Half-spaces from the closest points (body, or the layer that decides) for every free
 /// vertex near them.
 fn collision_planes(hits: &[SignedHit], pinned: &[bool], clearance: f64) -> Vec<Option<Plane>> {
@@ -389,7 +419,7 @@ impl Rounds<'_> {
         t_pa: &mut f64,
         t_rec: &mut f64,
     ) {
-        let (col, opt, springs) = (self.col, self.opt, &self.binding.springs);
+        let (col, opt, springs) = (self.col, self.opt, &self.binding.working);
         let s = col.count();
         // One closest-point sweep a round: the hits found by recovery give the next
         // round's collision planes and the edge pass's distances.
