@@ -78,7 +78,7 @@ def test_dressing_the_rest_pose_changes_little(bindings) -> None:
     for opts in ({"drape_steps": 0}, {}):
         r = b.dress(rest, **opts)
         d = np.linalg.norm(r.vertices - b.bound_vertices, axis=1)
-        assert np.percentile(d, 99) < 0.0005 and d.max() < 0.0015, opts
+        assert d.max() < 0.001, opts
 
 
 def test_drape_lowers_stretch_and_keeps_outside(bindings) -> None:
@@ -164,7 +164,7 @@ def test_sequence_is_temporally_coherent_and_starts_at_rest(bindings) -> None:
         bound = np.einsum("nk,nkd->nd", bary, body[faces[tri]])
         if k == 0:
             d = np.linalg.norm(r.vertices - b.bound_vertices, axis=1)
-            assert np.percentile(d, 99) < 0.001 and d.max() < 0.0015
+            assert d.max() < 0.001
         else:
             moved = (r.vertices - prev_g) - (bound - prev_body)
             assert np.percentile(np.linalg.norm(moved, axis=1), 99) < 0.02

@@ -1,8 +1,8 @@
 """``Binding.dress_sequence`` on the bundled female data: a 6-frame rest -> run01 blend.
 
 Bounds were measured on this data (female_sportsuit01, 1797 vertices) and given margin:
-frame 0 vs ``bound_vertices`` now max 1.0 mm / p99 0.3 mm (the bound garment is a fixed point
-of the adjustment rounds and the drape compensates the rest load; it was 5.8 / 3.1); temporal p99 per frame
+frame 0 vs ``bound_vertices`` now < 0.01 mm (bind settles the garment through the whole dress
+pipeline, drape included, and the drape compensates the rest load; it was 5.8 / 3.1); temporal p99 per frame
 5.4-20.3 mm warm (28.4 mm for cold dresses) while the bound body points move 123 mm p99 a
 frame; warm frames 59-80 adjust passes vs 108-240 cold.
 """
@@ -69,8 +69,7 @@ def test_one_result_per_frame(data: dict) -> None:
 def test_frame0_close_to_bound_vertices(data: dict) -> None:
     d = np.linalg.norm(data["results"][0].vertices - data["binding"].bound_vertices, axis=1)
     # Issue target: within 1 mm.
-    assert d.max() < 0.0015
-    assert np.percentile(d, 99) < 0.0005
+    assert d.max() < 0.001
 
 
 def test_temporal_measure(data: dict) -> None:

@@ -166,29 +166,37 @@ impl Binding {
             options,
         };
         if options.repair {
-            b.settle()?;
-            let bound_len = edge_lengths(&b.bound, &b.springs.edges);
-            for (w, l) in b.working.rest.iter_mut().zip(bound_len) {
-                *w = w.max(l);
+            // Once without the drape to fix the working lengths, once with it (the
+            // default) so that dressing the rest pose is close to the identity.
+            for steps in [0, crate::drape::DrapeOptions::default().steps] {
+                b.settle(steps)?;
+                let bound_len = edge_lengths(&b.bound, &b.springs.edges);
+                for ((w, l), r) in b
+                    .working
+                    .rest
+                    .iter_mut()
+                    .zip(bound_len)
+                    .zip(&b.springs.rest)
+                {
+                    *w = r.max(l);
+                }
+                b.facing = crate::untangle::facing(&b.bound, &b.faces, &b.anchor_normals());
             }
+        } else {
+            b.facing = crate::untangle::facing(&b.bound, &b.faces, &b.anchor_normals());
         }
-        b.facing = crate::untangle::facing(
-            &b.bound,
-            &b.faces,
-            &b.anchors.iter().map(|a| a.normal).collect::<Vec<_>>(),
-        );
         Ok(b)
     }
 
     /// Make the bound garment a fixed point of dressing at rest: run the adjustment and
     /// recovery rounds once on the rest body and bind again to the result, so dressing the
     /// rest pose changes nothing a person could see.
-    fn settle(&mut self) -> Result<()> {
+    fn settle(&mut self, drape_steps: usize) -> Result<()> {
         let opt = crate::dress::DressOptions {
             clearance: self.options.clearance,
             threshold: self.options.threshold,
             drape: crate::drape::DrapeOptions {
-                steps: 0,
+                steps: drape_steps,
                 ..Default::default()
             },
             ..Default::default()
@@ -223,6 +231,11 @@ impl Binding {
             self.options.anchor,
         );
         Ok(())
+    }
+
+    /// The rest body normal at every anchor `(n, 3)`.
+    fn anchor_normals(&self) -> Vec<DVec3> {
+        self.anchors.iter().map(|a| a.normal).collect()
     }
 
     /// Number of garment vertices.
