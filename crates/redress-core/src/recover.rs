@@ -9,6 +9,9 @@ use crate::surface::{SignedHit, Surface};
 use glam::DVec3;
 use rayon::prelude::*;
 
+/// Alternating projections tried before a vertex is called pinched.
+const GAP_PROJECTIONS: usize = 6;
+
 /// What one recovery pass did.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct RecoverCount {
@@ -112,11 +115,21 @@ pub fn recover_vertices_from(
             } else {
                 col.body.signed_closest(target, Some(hint[0]))
             };
-            if again.distance < 0.0 {
-                Some((pin_target(i), true))
-            } else {
-                Some((target, false))
+            if again.distance >= 0.0 {
+                return Some((target, false));
             }
+            // The push landed inside another part. Where the two parts leave a gap
+            // narrower than twice the clearance, alternating projections with a shrinking
+            // clearance find a point outside both; only a true overlap is a pinch.
+            let mut t = again.hit.point + again.normal * (0.5 * clearance);
+            for k in 2..GAP_PROJECTIONS + 2 {
+                let h = col.body.signed_closest(t, Some(again.hit.tri));
+                if h.distance >= 0.0 {
+                    return Some((t, false));
+                }
+                t = h.hit.point + h.normal * (clearance * 0.5f64.powi(k as i32));
+            }
+            Some((pin_target(i), true))
         })
         .collect();
     let mut count = RecoverCount::default();
