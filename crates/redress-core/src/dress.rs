@@ -8,7 +8,8 @@ use crate::drape::{drape_in, DrapeModel, DrapeOptions, DrapeReport};
 use crate::error::{Error, Result};
 use crate::position_adjust::{position_adjust_in, AdjustOptions, Plane};
 use crate::recover::{
-    recover_edges, recover_layer_edges, recover_vertices_from, recover_vertices_in,
+    recover_edge_list, recover_edges, recover_layer_edges, recover_vertices_from,
+    recover_vertices_in,
 };
 use crate::stretch::{percentile, stretch};
 use crate::surface::{SignedHit, Surface};
@@ -379,6 +380,9 @@ fn rest_load_compensation(
         .collect()
 }
 
+/// Extra pushes for the edges still crossing after the rounds.
+const EDGE_SWEEPS: usize = 4;
+
 /// Half-spaces from the closest points (body, or the layer that decides) for every free
 /// vertex near them.
 fn collision_planes(hits: &[SignedHit], pinned: &[bool], clearance: f64) -> Vec<Option<Plane>> {
@@ -469,6 +473,22 @@ impl Rounds<'_> {
             }
         }
         let t = Instant::now();
+        if opt.edge_recovery {
+            // The edges still crossing after the rounds get a few more pushes of their own,
+            // without adjustment pulling them back.
+            let d: Vec<f64> = vec![0.0; x.len()];
+            let mut todo =
+                recover_edge_list(col.body, x, &springs.edges, &d, pinned, opt.clearance);
+            for _ in 0..EDGE_SWEEPS {
+                if todo.is_empty() {
+                    break;
+                }
+                let list: Vec<[u32; 2]> = todo.iter().map(|&k| springs.edges[k]).collect();
+                let again = recover_edge_list(col.body, x, &list, &d, pinned, opt.clearance);
+                report.recovered_edges += again.len();
+                todo = again.into_iter().map(|k| todo[k]).collect();
+            }
+        }
         let c = recover_vertices_in(col, x, hints, pinned, opt.clearance, self.pin);
         report.recovered_vertices += c.vertices;
         *t_rec += ms(t);

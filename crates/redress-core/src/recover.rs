@@ -159,6 +159,23 @@ pub fn recover_edges(
     pinned: &[bool],
     clearance: f64,
 ) -> usize {
+    recover_edge_list(surface, x, edges, distance, pinned, clearance).len()
+}
+
+/// [`recover_edges`], returning the indices (into `edges`) of the edges pushed.
+///
+/// The push lifts the inside stretch of the edge off: along the mean of the outward
+/// normals where it enters and leaves the body (the closest-point normal of its deepest
+/// point can face sideways when the edge cuts through a limb), by that point's depth plus
+/// the clearance.
+pub fn recover_edge_list(
+    surface: &Surface,
+    x: &mut [DVec3],
+    edges: &[[u32; 2]],
+    distance: &[f64],
+    pinned: &[bool],
+    clearance: f64,
+) -> Vec<usize> {
     let pushes: Vec<Option<DVec3>> = edges
         .par_iter()
         .map_init(Vec::new, |buf, e| {
@@ -167,23 +184,31 @@ pub fn recover_edges(
             if pinned[i] || pinned[j] || distance[i] + distance[j] > (b - a).length() {
                 return None;
             }
-            surface.bvh.segment_hits(&surface.mesh, a, b, buf);
+            surface.bvh.segment_hits_tri(&surface.mesh, a, b, buf);
             if buf.len() < 2 {
                 return None;
             }
-            let (lo, hi) = buf
-                .iter()
-                .fold((1.0f64, 0.0f64), |(lo, hi), &s| (lo.min(s), hi.max(s)));
-            let mid = a + (b - a) * (0.5 * (lo + hi));
+            let first = buf.iter().min_by(|p, q| p.0.total_cmp(&q.0))?;
+            let last = buf.iter().max_by(|p, q| p.0.total_cmp(&q.0))?;
+            let mid = a + (b - a) * (0.5 * (first.0 + last.0));
             let h = surface.signed_closest(mid, None);
-            (h.distance < clearance).then(|| h.hit.point + h.normal * clearance - mid)
+            if h.distance >= clearance {
+                return None;
+            }
+            let across =
+                surface.normals.face[first.1 as usize] + surface.normals.face[last.1 as usize];
+            let dir = across
+                .try_normalize()
+                .filter(|d| d.dot(h.normal) > 0.0)
+                .unwrap_or(h.normal);
+            Some(dir * (clearance - h.distance))
         })
         .collect();
     let mut acc = vec![(DVec3::ZERO, 0u32); x.len()];
-    let mut count = 0;
-    for (e, p) in edges.iter().zip(pushes) {
+    let mut pushed = Vec::new();
+    for (k, (e, p)) in edges.iter().zip(pushes).enumerate() {
         if let Some(p) = p {
-            count += 1;
+            pushed.push(k);
             for &v in e {
                 acc[v as usize].0 += p;
                 acc[v as usize].1 += 1;
@@ -195,7 +220,7 @@ pub fn recover_edges(
             *xi += p / c as f64;
         }
     }
-    count
+    pushed
 }
 
 /// Edges that cross a layer of `col`. An edge with its ends on both sides (an odd number
