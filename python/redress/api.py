@@ -212,7 +212,9 @@ class Binding:
         After the first frame the iteration budget is reduced (``sequence_rounds``,
         ``sequence_adjust_passes``, ``sequence_drape_steps`` override it; defaults 1 round,
         40 passes, 1 drape step, measured in ``bench/SEQUENCE.md``) and velocities carry
-        over so the drape is continuous. Yields one :class:`DressResult` per frame;
+        over so the drape is continuous (``sequence_velocity_scale`` scales them, default
+        1; ``sequence_correction_scale`` scales the previous frame's correction carried
+        over the conformed pose, default 1). Yields one :class:`DressResult` per frame;
         memory does not grow with the length of the sequence.
         """
         later = dict(options)
@@ -223,13 +225,17 @@ class Binding:
         later["drape_steps"] = options.pop(
             "sequence_drape_steps", later.pop("sequence_drape_steps", 1)
         )
+        vscale = float(options.pop("sequence_velocity_scale", later.pop("sequence_velocity_scale", 1.0)))
+        cscale = float(options.pop("sequence_correction_scale",
+                                   later.pop("sequence_correction_scale", 1.0)))
         prev: DressResult | None = None
         for k, frame in enumerate(frames):
             body = self._body(frame)
             if prev is None:
                 prev = self._dress(body, options, None)
             else:
-                warm = (prev.vertices, prev.conformed, prev.velocities)
+                carried = prev.conformed + cscale * (prev.vertices - prev.conformed)
+                warm = (carried, prev.conformed, vscale * prev.velocities)
                 prev = self._dress(body, later, warm)
             prev.report["frame"] = k
             yield prev
