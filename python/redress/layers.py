@@ -50,6 +50,22 @@ class LayerReport:
     stretch_max: float
 
 
+def _facing_out(vertices: np.ndarray, faces: np.ndarray, body: MeshData) -> np.ndarray:
+    """``faces`` with every triangle wound to face away from the body.
+
+    A layer's inside/outside is the one-sided sign of its own normals, but real garments
+    carry inward-facing faces (hem and collar linings: 1–9% of the bundled garments' faces),
+    which would flip the sign there; as a collider each face is turned to face outward.
+    """
+    centre = vertices[faces].mean(axis=1)
+    _, _, closest = _call(_core.signed_distance, body.vertices, body.faces, centre)
+    n = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+    inward = (n * (centre - closest)).sum(axis=1) < 0
+    out = faces.copy()
+    out[inward] = out[inward][:, [0, 2, 1]]
+    return out
+
+
 class LayeredBinding:
     """Garments bound inner → outer to one rest body. Make one with :func:`bind_layers`."""
 
@@ -69,7 +85,8 @@ class LayeredBinding:
                 # Keep at least the layer clearance from inner layers (and the body clearance).
                 opts["clearance"] = max(options.get("clearance", 0.002), layer_clearance)
             self.bindings.append(Binding(g, body_rest, opts, layers=list(inner)))
-            inner.append((self.bindings[-1].bound_vertices, g.faces))
+            bound = self.bindings[-1].bound_vertices
+            inner.append((bound, _facing_out(bound, g.faces, body_rest)))
 
     @property
     def repair_reports(self) -> list[dict[str, Any]]:

@@ -104,16 +104,14 @@ def test_shared_combinations_layer_figures(body: str, inner: str, outer: str) ->
         pytest.skip("shared assets absent (set REDRESS_SHARED_ASSETS)")
     layers = bind_layers([base / "garments" / f"{inner}.obj", base / "garments" / f"{outer}.obj"],
                          base / "body" / "rest.obj")
-    # A handful of outer vertices (4 of 8,426 for the male pair) stay behind the inner layer
-    # at rest today; none may be inside the body.
-    assert layers.repair_reports[1]["inside_after"] <= 5
+    assert layers.repair_reports[1]["inside_after"] == 0
     posed = redress.read_mesh(base / "poses" / "run01.obj")
     r_in, r_out = layers.dress(posed)
     assert r_in.report["layer"]["inside_body"] == 0
     assert r_out.report["layer"]["inside_body"] == 0
-    # Target <= 0.1% of outer edges; what the solver reaches today is pinned here.
+    # Target <= 0.1% of outer edges; the solver reaches 0.16-0.45% on run01 today (note).
     share = r_out.report["layer"]["crossing_inner_edges"] / len(r_out.binding.edges)
-    assert share <= 0.03
+    assert share <= 0.006
 
 
 def test_split_pieces_writes_the_mesh_order() -> None:

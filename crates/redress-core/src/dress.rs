@@ -8,8 +8,8 @@ use crate::drape::{drape_in, DrapeModel, DrapeOptions, DrapeReport};
 use crate::error::{Error, Result};
 use crate::position_adjust::{position_adjust_in, AdjustOptions, Plane};
 use crate::recover::{
-    recover_edge_list, recover_edges, recover_layer_edges, recover_vertices_from,
-    recover_vertices_in,
+    recover_edge_list, recover_edges, recover_layer_edge_list, recover_layer_edges,
+    recover_vertices_from, recover_vertices_in,
 };
 use crate::stretch::{percentile, stretch};
 use crate::surface::{SignedHit, Surface};
@@ -487,6 +487,22 @@ impl Rounds<'_> {
                 let again = recover_edge_list(col.body, x, &list, &d, pinned, opt.clearance);
                 report.recovered_edges += again.len();
                 todo = again.into_iter().map(|k| todo[k]).collect();
+            }
+            if col.count() > 1 {
+                // Likewise for the edges still crossing a layer below.
+                let all = col.all_hits(x, hints);
+                let mut todo =
+                    recover_layer_edge_list(col, x, &springs.edges, &all, pinned, opt.clearance);
+                for _ in 0..EDGE_SWEEPS {
+                    if todo.is_empty() {
+                        break;
+                    }
+                    let all = col.all_hits(x, hints);
+                    let list: Vec<[u32; 2]> = todo.iter().map(|&k| springs.edges[k]).collect();
+                    let again = recover_layer_edge_list(col, x, &list, &all, pinned, opt.clearance);
+                    report.recovered_edges += again.len();
+                    todo = again.into_iter().map(|k| todo[k]).collect();
+                }
             }
         }
         let c = recover_vertices_in(col, x, hints, pinned, opt.clearance, self.pin);

@@ -236,9 +236,21 @@ pub fn recover_layer_edges(
     pinned: &[bool],
     clearance: f64,
 ) -> usize {
+    recover_layer_edge_list(col, x, edges, hits, pinned, clearance).len()
+}
+
+/// [`recover_layer_edges`], returning the indices (into `edges`) of the edges pushed.
+pub fn recover_layer_edge_list(
+    col: Colliders<'_>,
+    x: &mut [DVec3],
+    edges: &[[u32; 2]],
+    hits: &[SignedHit],
+    pinned: &[bool],
+    clearance: f64,
+) -> Vec<usize> {
     let s = col.count();
     if s == 1 {
-        return 0;
+        return Vec::new();
     }
     let pushes: Vec<[Option<(u32, DVec3)>; 2]> = edges
         .par_iter()
@@ -289,10 +301,10 @@ pub fn recover_layer_edges(
         })
         .collect();
     let mut acc = vec![(DVec3::ZERO, 0u32); x.len()];
-    let mut count = 0;
-    for p in pushes {
+    let mut pushed = Vec::new();
+    for (k, p) in pushes.into_iter().enumerate() {
         if p.iter().any(|q| q.is_some()) {
-            count += 1;
+            pushed.push(k);
         }
         for (v, d) in p.into_iter().flatten() {
             acc[v as usize].0 += d;
@@ -304,5 +316,5 @@ pub fn recover_layer_edges(
             *xi += p / c as f64;
         }
     }
-    count
+    pushed
 }
