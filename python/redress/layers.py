@@ -178,7 +178,7 @@ class PiecesBinding:
         labels = connected_pieces(mesh.faces, len(mesh.vertices))
         n_pieces = int(labels.max()) + 1
         d, _, _ = _call(_core.signed_distance, body_rest.vertices, body_rest.faces, mesh.vertices)
-        depth = [float(np.abs(d[labels == p]).mean()) for p in range(n_pieces)]
+        depth = _overlap_depth(mesh, labels, n_pieces, np.abs(d))
         self.order = list(order) if order is not None else list(np.argsort(depth, kind="stable"))
         if sorted(self.order) != list(range(n_pieces)):
             raise InvalidOptionError(f"order must be a permutation of the {n_pieces} pieces")
@@ -236,10 +236,31 @@ class _WholeMesh:
         self.edges = np.unique(e, axis=0)
 
 
+def _overlap_depth(mesh: MeshData, labels: np.ndarray, n_pieces: int, body_distance: np.ndarray,
+                   reach: float = 0.03) -> list[float]:
+    """Per piece, its mean distance to the body where it overlaps another piece (vertices
+    within ``reach`` m of another piece's surface): the piece farther out there is the outer
+    one. A piece that overlaps nothing gets its mean distance over all its vertices."""
+    near = np.zeros(len(mesh.vertices), dtype=bool)
+    for q in range(n_pieces):
+        fq = mesh.faces[labels[mesh.faces[:, 0]] == q]
+        others = np.flatnonzero(labels != q)
+        if len(fq) == 0 or len(others) == 0:
+            continue
+        dq, _, _ = _call(_core.signed_distance, mesh.vertices, fq, mesh.vertices[others])
+        near[others[np.abs(dq) < reach]] = True
+    out = []
+    for p in range(n_pieces):
+        sel = labels == p
+        zone = sel & near
+        out.append(float(body_distance[zone if zone.any() else sel].mean()))
+    return out
+
+
 def bind_pieces(mesh: MeshLike, body_rest: MeshLike, order: list[int] | None = None, *,
                 layer_clearance: float = 0.001, **options: Any) -> PiecesBinding:
-    """Treat the connected pieces of ``mesh`` as layers, inner → outer by their mean rest
-    distance to the body (or the given ``order`` of piece indices, pieces numbered by their
-    lowest vertex index)."""
+    """Treat the connected pieces of ``mesh`` as layers, inner → outer by their rest distance
+    to the body where they overlap each other (or the given ``order`` of piece indices,
+    pieces numbered by their lowest vertex index)."""
     return PiecesBinding(as_mesh(mesh, "garment"), as_mesh(body_rest, "rest body"), order,
                          options, layer_clearance)
