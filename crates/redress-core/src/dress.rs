@@ -383,6 +383,28 @@ fn rest_load_compensation(
 /// Extra pushes for the edges still crossing after the rounds.
 const EDGE_SWEEPS: usize = 4;
 
+/// Push the crossing edges of `edges`, then again the ones still crossing, up to
+/// [`EDGE_SWEEPS`] more times; `push(x, list)` pushes the crossing edges of `list` and
+/// returns their indices in it. Returns the pushes made.
+fn sweep_crossing_edges(
+    x: &mut [DVec3],
+    edges: &[[u32; 2]],
+    mut push: impl FnMut(&mut [DVec3], &[[u32; 2]]) -> Vec<usize>,
+) -> usize {
+    let mut todo = push(x, edges);
+    let mut total = todo.len();
+    for _ in 0..EDGE_SWEEPS {
+        if todo.is_empty() {
+            break;
+        }
+        let list: Vec<[u32; 2]> = todo.iter().map(|&k| edges[k]).collect();
+        let again = push(x, &list);
+        total += again.len();
+        todo = again.into_iter().map(|k| todo[k]).collect();
+    }
+    total
+}
+
 /// Half-spaces from the closest points (body, or the layer that decides) for every free
 /// vertex near them.
 fn collision_planes(hits: &[SignedHit], pinned: &[bool], clearance: f64) -> Vec<Option<Plane>> {
@@ -477,32 +499,15 @@ impl Rounds<'_> {
             // The edges still crossing after the rounds get a few more pushes of their own,
             // without adjustment pulling them back.
             let d: Vec<f64> = vec![0.0; x.len()];
-            let mut todo =
-                recover_edge_list(col.body, x, &springs.edges, &d, pinned, opt.clearance);
-            for _ in 0..EDGE_SWEEPS {
-                if todo.is_empty() {
-                    break;
-                }
-                let list: Vec<[u32; 2]> = todo.iter().map(|&k| springs.edges[k]).collect();
-                let again = recover_edge_list(col.body, x, &list, &d, pinned, opt.clearance);
-                report.recovered_edges += again.len();
-                todo = again.into_iter().map(|k| todo[k]).collect();
-            }
+            report.recovered_edges += sweep_crossing_edges(x, &springs.edges, |x, list| {
+                recover_edge_list(col.body, x, list, &d, pinned, opt.clearance)
+            });
             if col.count() > 1 {
                 // Likewise for the edges still crossing a layer below.
-                let all = col.all_hits(x, hints);
-                let mut todo =
-                    recover_layer_edge_list(col, x, &springs.edges, &all, pinned, opt.clearance);
-                for _ in 0..EDGE_SWEEPS {
-                    if todo.is_empty() {
-                        break;
-                    }
+                report.recovered_edges += sweep_crossing_edges(x, &springs.edges, |x, list| {
                     let all = col.all_hits(x, hints);
-                    let list: Vec<[u32; 2]> = todo.iter().map(|&k| springs.edges[k]).collect();
-                    let again = recover_layer_edge_list(col, x, &list, &all, pinned, opt.clearance);
-                    report.recovered_edges += again.len();
-                    todo = again.into_iter().map(|k| todo[k]).collect();
-                }
+                    recover_layer_edge_list(col, x, list, &all, pinned, opt.clearance)
+                });
             }
         }
         let c = recover_vertices_in(col, x, hints, pinned, opt.clearance, self.pin);
