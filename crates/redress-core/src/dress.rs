@@ -450,7 +450,7 @@ impl Rounds<'_> {
         // One closest-point sweep a round: the hits found by recovery give the next
         // round's collision planes and the edge pass's distances.
         let mut hits = col.hits(x, hints, opt.clearance);
-        for round in 0..rounds {
+        for _ in 0..rounds {
             let t = Instant::now();
             let weight: Vec<f64> = pinned.iter().map(|&p| if p { 0.0 } else { 1.0 }).collect();
             let planes = collision_planes(&hits, pinned, opt.clearance);
@@ -477,8 +477,7 @@ impl Rounds<'_> {
                 recover_vertices_from(col, x, hints, pinned, opt.clearance, self.pin, found);
             hits = after;
             let mut edges = 0;
-            // The last round's edges are left to the sweeps after the loop.
-            if opt.edge_recovery && round + 1 < rounds {
+            if opt.edge_recovery {
                 let d: Vec<f64> = hits.iter().map(|h| h.distance).collect();
                 edges = recover_edges(col.body, x, &springs.edges, &d, pinned, opt.clearance);
                 if s > 1 {
@@ -499,7 +498,7 @@ impl Rounds<'_> {
         if opt.edge_recovery {
             // The edges still crossing after the rounds get a few more pushes of their own,
             // without adjustment pulling them back.
-            let d: Vec<f64> = hits.iter().map(|h| h.distance).collect();
+            let d: Vec<f64> = vec![0.0; x.len()];
             report.recovered_edges += sweep_crossing_edges(x, &springs.edges, |x, list| {
                 recover_edge_list(col.body, x, list, &d, pinned, opt.clearance)
             });
