@@ -187,9 +187,14 @@ class Binding:
         the rest body's topology).
 
         Options: ``rotation`` ('frame' | 'normal'), ``clearance`` (m, default 0.002),
-        ``threshold`` (default 0.01), ``adjust_passes``, ``omega``, ``rounds``,
-        ``edge_recovery``, ``drape_steps`` (default 5; 0 = off), ``fabric``
-        ('woven' | 'stretchy'), drape parameters, ``threads`` (0 = all cores).
+        ``threshold`` (stretch bound, default 0.01), ``compression`` (compression bound,
+        default 0.3), ``adjust_passes``, ``omega``, ``rounds``, ``edge_recovery``,
+        ``untangle_iterations``, ``drape_steps`` (default 5; 0 = off), ``fabric``
+        ('woven' | 'stretchy'), drape parameters (``dt``, ``density``,
+        ``stretch_stiffness``, ``shear_stiffness``, ``bend_stiffness``, ``damping``,
+        ``gravity``, ``friction``, ``cg_iterations``, ``cg_tolerance``, ``strain_passes``,
+        ``compression_stiffness``), ``threads`` (0 = all cores). Unknown options raise
+        :class:`~redress.errors.InvalidOptionError`.
         """
         return self._dress(self._body(body_posed), options, None)
 

@@ -19,8 +19,6 @@ pub struct RecoverCount {
     pub vertices: usize,
     /// Vertices newly found pinched between two overlapping body parts.
     pub pinched: usize,
-    /// Edges whose middle was moved out.
-    pub edges: usize,
 }
 
 /// Signed closest hits for all of `x`, in order; `hints` `(n,)` are updated.
