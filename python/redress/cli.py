@@ -104,8 +104,8 @@ def _posed(path: str, rest: Any) -> np.ndarray:
 def _options(args: argparse.Namespace) -> tuple[dict, dict]:
     """(bind options, dress options) given on the command line."""
     bind_opts = {k: getattr(args, k) for k in ("clearance", "threshold", "anchor")}
-    dress_opts = {k: getattr(args, k) for k in (
-        "clearance", "threshold", "drape_steps", "fabric", "rotation", "threads")}
+    dress_opts = {k: getattr(args, k, None) for k in (
+        "clearance", "threshold", "compression", "drape_steps", "fabric", "rotation", "threads")}
     return ({k: v for k, v in bind_opts.items() if v is not None},
             {k: v for k, v in dress_opts.items() if v is not None})
 
@@ -190,8 +190,9 @@ def _cmd_dress(args: argparse.Namespace) -> int:
             data["garment"] = names
             data["layers"] = layers_json
         _write_json(args.report, data)
+    where = "outside self-contact" if args.self_contact else "incl. self-contact zones"
     for n, f in zip(names, figs):
-        print(f"{n} / {pose}: inside {f['inside']}, pinched {f['pinched']}, stretch p99 "
+        print(f"{n} / {pose}: inside {f['inside']} ({where}), pinched {f['pinched']}, stretch p99 "
               f"{100 * f['stretch_p99']:.1f} %, crossing edges "
               f"{100 * f['crossing_edge_share']:.2f} %, dress {timings['dress']:.0f} ms",
               file=sys.stderr)
@@ -404,9 +405,14 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _dress_options(p: argparse.ArgumentParser, drape: bool = True) -> None:
     p.add_argument("--clearance", type=float, help="garment/body clearance in metres "
                    "(default 0.002)")
-    p.add_argument("--threshold", type=float, help="distance-map threshold (default 0.01)")
-    p.add_argument("--anchor", choices=("surface", "vertex"), help="binding anchor kind")
-    p.add_argument("--rotation", choices=("frame", "normal"), help="local frame rotation")
+    p.add_argument("--threshold", type=float, help="largest edge stretch position adjustment "
+                   "and strain control allow (default 0.01 = 1%%)")
+    p.add_argument("--compression", type=float, help="largest edge compression allowed "
+                   "(default 0.3: cloth buckles rather than compresses)")
+    p.add_argument("--anchor", choices=("surface", "vertex"),
+                   help="bind to the closest body surface point (default) or vertex (the paper)")
+    p.add_argument("--rotation", choices=("frame", "normal"),
+                   help="turn offsets with the full local frame (default) or the normal only")
     if drape:
         p.add_argument("--drape-steps", type=int, help="drape steps (default 5; 0 = off)")
     p.add_argument("--fabric", choices=("woven", "stretchy"), help="drape fabric preset")
