@@ -218,9 +218,10 @@ class Binding:
         ``sequence_adjust_passes``, ``sequence_drape_steps`` override it; defaults 1 round,
         40 passes, 1 drape step, measured in ``bench/SEQUENCE.md``) and velocities carry
         over so the drape is continuous (``sequence_velocity_scale`` scales them, default
-        1; ``sequence_correction_scale`` scales the previous frame's correction carried
-        over the conformed pose, default 1). Yields one :class:`DressResult` per frame;
-        memory does not grow with the length of the sequence.
+        0.5; ``sequence_correction_scale`` scales the previous frame's correction carried
+        over the conformed pose, default 0.9 — both chosen on the temporal measure in
+        ``bench/SEQUENCE.md``: 5 of 8 shared cases under 5 mm instead of 4). Yields one
+        :class:`DressResult` per frame; memory does not grow with the length of the sequence.
         """
         later = dict(options)
         later["rounds"] = options.pop("sequence_rounds", later.pop("sequence_rounds", 1))
@@ -230,9 +231,9 @@ class Binding:
         later["drape_steps"] = options.pop(
             "sequence_drape_steps", later.pop("sequence_drape_steps", 1)
         )
-        vscale = float(options.pop("sequence_velocity_scale", later.pop("sequence_velocity_scale", 1.0)))
+        vscale = float(options.pop("sequence_velocity_scale", later.pop("sequence_velocity_scale", 0.5)))
         cscale = float(options.pop("sequence_correction_scale",
-                                   later.pop("sequence_correction_scale", 1.0)))
+                                   later.pop("sequence_correction_scale", 0.9)))
         prev: DressResult | None = None
         for k, frame in enumerate(frames):
             body = self._body(frame)
