@@ -287,8 +287,9 @@ def position_adjust(
     x = _points(vertices, "vertices")
     if x.shape != rest.vertices.shape:
         raise MeshMismatchError(f"vertices {x.shape} and rest vertices {rest.vertices.shape} differ")
-    f = rest.faces
-    e = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1), axis=0)
+    from .report.strain import edges
+
+    e = edges(rest.faces)
     l0 = np.linalg.norm(rest.vertices[e[:, 1]] - rest.vertices[e[:, 0]], axis=1)
     w = np.ones(len(x)) if pinned is None else (~np.asarray(pinned, dtype=bool)).astype(np.float64)
     out, rep = _call(_core.position_adjust, x, np.ascontiguousarray(e, dtype=np.int64),

@@ -231,9 +231,9 @@ class _WholeMesh:
         self.bound_vertices = bound
         self.body_rest = layers.body_rest
         self.options = layers.bindings[0].options
-        f = mesh.faces
-        e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
-        self.edges = np.unique(e, axis=0)
+        from .report.strain import edges
+
+        self.edges = edges(mesh.faces)
 
 
 def _overlap_depth(mesh: MeshData, labels: np.ndarray, n_pieces: int, body_distance: np.ndarray,
