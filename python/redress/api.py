@@ -24,7 +24,9 @@ __all__ = [
 
 MeshLike = Union[str, os.PathLike, MeshData, "trimesh.Trimesh", tuple]  # noqa: F821
 
-_BIND_KEYS = {"anchor", "clearance", "repair", "repair_iterations", "threshold"}
+_BIND_KEYS = {"anchor", "clearance", "repair", "repair_iterations", "threshold", "relax_iterations"}
+#: Bind options that are also the binding's defaults for dressing.
+_SHARED_KEYS = {"clearance", "threshold", "relax_iterations"}
 
 
 def as_mesh(mesh: Any, what: str = "mesh") -> MeshData:
@@ -189,7 +191,9 @@ class Binding:
         Options: ``rotation`` ('frame' | 'normal'), ``clearance`` (m, default 0.002),
         ``threshold`` (stretch bound, default 0.01), ``compression`` (compression bound,
         default 0.3), ``adjust_passes``, ``omega``, ``rounds``, ``edge_recovery``,
-        ``untangle_iterations``, ``drape_steps`` (default 5; 0 = off), ``fabric``
+        ``untangle_iterations``, ``drape_steps`` (default 5; 0 = off),
+        ``relax_iterations`` (global strain relaxation after the drape, default 40; 0 =
+        off; the binding's own value when it was bound with one), ``fabric``
         ('woven' | 'stretchy'), drape parameters (``dt``, ``density``,
         ``stretch_stiffness``, ``shear_stiffness``, ``bend_stiffness``, ``damping``,
         ``gravity``, ``friction``, ``cg_iterations``, ``cg_tolerance``, ``strain_passes``,
@@ -200,6 +204,8 @@ class Binding:
 
     def _dress(self, body: np.ndarray, options: dict[str, Any], warm,
                layers: list[np.ndarray] | None = None) -> DressResult:
+        if "relax_iterations" in self.options and "relax_iterations" not in options:
+            options = {**options, "relax_iterations": self.options["relax_iterations"]}
         out = _call(self._core.dress, body, options, warm, layers)
         return DressResult(
             vertices=out["vertices"], faces=self.faces, pinched=out["pinched"],
@@ -231,6 +237,9 @@ class Binding:
         later["drape_steps"] = options.pop(
             "sequence_drape_steps", later.pop("sequence_drape_steps", 1)
         )
+        relax = options.pop("sequence_relax_iterations", later.pop("sequence_relax_iterations", None))
+        if relax is not None:
+            later["relax_iterations"] = relax
         vscale = float(options.pop("sequence_velocity_scale", later.pop("sequence_velocity_scale", 0.5)))
         cscale = float(options.pop("sequence_correction_scale",
                                    later.pop("sequence_correction_scale", 0.9)))
@@ -256,7 +265,9 @@ def bind(garment: MeshLike, body_rest: MeshLike, **options: Any) -> Binding:
         A path, a ``trimesh.Trimesh``, a :class:`MeshData` or ``(vertices, faces)``.
     **options
         ``anchor`` ('surface' | 'vertex'), ``clearance`` (m, default 0.002), ``repair``
-        (default True), ``repair_iterations``, ``threshold``.
+        (default True), ``repair_iterations``, ``threshold``, ``relax_iterations``
+        (default 40: the strain relaxation the rest fit is settled with, and the
+        binding's default for :meth:`Binding.dress`).
     """
     g = as_mesh(garment, "garment")
     b = as_mesh(body_rest, "rest body")
@@ -265,9 +276,10 @@ def bind(garment: MeshLike, body_rest: MeshLike, **options: Any) -> Binding:
 
 def dress(garment: MeshLike, body_rest: MeshLike, body_posed: MeshLike, **options: Any) -> DressResult:
     """Bind and dress in one call; options are split between :func:`bind` and
-    :meth:`Binding.dress` (``clearance`` and ``threshold`` go to both)."""
+    :meth:`Binding.dress` (``clearance``, ``threshold`` and ``relax_iterations`` go to
+    both)."""
     bind_opts = {k: v for k, v in options.items() if k in _BIND_KEYS}
-    dress_opts = {k: v for k, v in options.items() if k not in _BIND_KEYS - {"clearance", "threshold"}}
+    dress_opts = {k: v for k, v in options.items() if k not in _BIND_KEYS - _SHARED_KEYS}
     return bind(garment, body_rest, **bind_opts).dress(body_posed, **dress_opts)
 
 

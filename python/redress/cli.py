@@ -103,9 +103,11 @@ def _posed(path: str, rest: Any) -> np.ndarray:
 
 def _options(args: argparse.Namespace) -> tuple[dict, dict]:
     """(bind options, dress options) given on the command line."""
-    bind_opts = {k: getattr(args, k) for k in ("clearance", "threshold", "anchor")}
+    bind_opts = {k: getattr(args, k, None) for k in ("clearance", "threshold", "anchor",
+                                                     "relax_iterations")}
     dress_opts = {k: getattr(args, k, None) for k in (
-        "clearance", "threshold", "compression", "drape_steps", "fabric", "rotation", "threads")}
+        "clearance", "threshold", "compression", "drape_steps", "fabric", "rotation", "threads",
+        "relax_iterations")}
     return ({k: v for k, v in bind_opts.items() if v is not None},
             {k: v for k, v in dress_opts.items() if v is not None})
 
@@ -415,6 +417,8 @@ def _dress_options(p: argparse.ArgumentParser, drape: bool = True) -> None:
                    help="turn offsets with the full local frame (default) or the normal only")
     if drape:
         p.add_argument("--drape-steps", type=int, help="drape steps (default 5; 0 = off)")
+    p.add_argument("--relax-iterations", type=int, help="global strain relaxation iterations "
+                   "after the drape (default 40; 0 = off; single garments only)")
     p.add_argument("--fabric", choices=("woven", "stretchy"), help="drape fabric preset")
     p.add_argument("--threads", type=int, help="worker threads (0 = all cores)")
     p.add_argument("--self-contact", metavar="MASK.npy",

@@ -80,7 +80,9 @@ class LayeredBinding:
         self.bindings: list[Binding] = []
         inner: list[tuple[np.ndarray, np.ndarray]] = []
         for k, g in enumerate(garments):
-            opts = dict(options)
+            # No strain relaxation in layers (see DressOptions::relax_iterations): it lets
+            # an outer layer slip through the folds of the one under it.
+            opts = {"relax_iterations": 0, **options}
             if k > 0:
                 # Keep at least the layer clearance from inner layers (and the body clearance).
                 opts["clearance"] = max(options.get("clearance", 0.002), layer_clearance)

@@ -169,3 +169,17 @@ def test_sequence_is_temporally_coherent_and_starts_at_rest(bindings) -> None:
             moved = (r.vertices - prev_g) - (bound - prev_body)
             assert np.percentile(np.linalg.norm(moved, axis=1), 99) < 0.02
         prev_body, prev_g = bound, r.vertices
+
+
+@pytest.mark.parametrize("body,garment", CASES)
+def test_drape_strain_relaxation_spreads_the_stretch(bindings, body, garment) -> None:
+    """Regression (drape issue): the global strain relaxation lowers the stretch p99 and
+    max against the same dress without it, and keeps every vertex outside the body."""
+    posed, mask = _posed(body, "fight01")
+    b = bindings[garment]
+    relaxed = figures(b.dress(posed), mask)
+    plain = figures(b.dress(posed, relax_iterations=0), mask)
+    assert relaxed["inside"] == 0 and relaxed["nan"] == 0
+    assert relaxed["stretch_p99"] < 0.9 * plain["stretch_p99"]
+    assert relaxed["stretch_max"] < plain["stretch_max"]
+    assert relaxed["crossing_edge_share"] <= 0.002

@@ -48,6 +48,9 @@ pub struct BindOptions {
     pub repair_iterations: usize,
     /// Spring threshold used by the repair's position adjustment.
     pub threshold: f64,
+    /// Strain-relaxation iterations of the dress the rest fit is settled with: dress
+    /// with the same number so that dressing the rest pose moves nothing.
+    pub relax_iterations: usize,
 }
 
 impl Default for BindOptions {
@@ -58,6 +61,7 @@ impl Default for BindOptions {
             repair: true,
             repair_iterations: 40,
             threshold: 0.01,
+            relax_iterations: crate::dress::DressOptions::default().relax_iterations,
         }
     }
 }
@@ -199,6 +203,7 @@ impl Binding {
                 steps: drape_steps,
                 ..Default::default()
             },
+            relax_iterations: self.options.relax_iterations,
             ..Default::default()
         };
         let mut state = self.state();

@@ -11,10 +11,12 @@ use crate::recover::{
     recover_edge_list, recover_edges, recover_layer_edge_list, recover_layer_edges,
     recover_vertices_from, recover_vertices_in,
 };
+use crate::strain_relax::{cross_springs, RelaxModel, RelaxReport};
 use crate::stretch::{percentile, stretch};
 use crate::surface::{SignedHit, Surface};
 use crate::untangle::{anchor_normals, untangle};
 use glam::DVec3;
+use rayon::prelude::*;
 use std::time::Instant;
 
 /// Options of [`Binding::dress`].
@@ -42,6 +44,9 @@ pub struct DressOptions {
     pub edge_recovery: bool,
     /// The drape (0 steps = off).
     pub drape: DrapeOptions,
+    /// Iterations of the global strain relaxation after the rounds and the drape
+    /// ([`crate::strain_relax`]; 0 = off, then one more adjustment round instead).
+    pub relax_iterations: usize,
 }
 
 impl Default for DressOptions {
@@ -57,6 +62,7 @@ impl Default for DressOptions {
             rounds: 3,
             edge_recovery: true,
             drape: DrapeOptions::default(),
+            relax_iterations: 40,
         }
     }
 }
@@ -86,6 +92,8 @@ pub struct DressReport {
     pub min_distance: f64,
     /// The drape's own figures.
     pub drape: DrapeReport,
+    /// The strain relaxation's own figures.
+    pub relax: RelaxReport,
 }
 
 /// A dressed pose.
@@ -118,6 +126,8 @@ pub struct DressState {
     pub hints: Vec<u32>,
     /// The drape model (springs, masses), built on first use.
     pub drape: Option<DrapeModel>,
+    /// The factored strain-relaxation system, built on first use.
+    pub relax: Option<RelaxModel>,
 }
 
 /// A warm start for sequences: the previous frame's result.
@@ -147,6 +157,7 @@ impl Binding {
             stacked: self.stacked.clone(),
             hints,
             drape: None,
+            relax: None,
         }
     }
 
@@ -301,18 +312,45 @@ impl Binding {
                     ..opt.drape
                 },
             );
-            // The drape keeps vertices out; one more round keeps edges out too.
+        }
+        let t_drape = ms(t);
+
+        let t = Instant::now();
+        // Over layers the relaxation is off: within its half-spaces, fixed for all its
+        // iterations, an outer garment shrinking back to size slips through the folds of
+        // the one under it (measured: 5.4% of outer edges crossing the inner layer on
+        // female_casualsuit01 over female_sportsuit01 × fight02, against 0.2% without).
+        let relaxed = opt.relax_iterations > 0 && self.layers.is_empty();
+        let finish_rounds = if relaxed {
+            if state.relax.is_none() {
+                let cross = cross_springs(&self.bound, &self.faces, &self.working.edges);
+                state.relax = Some(RelaxModel::new(n, &self.working, &cross)?);
+            }
+            if let Some(model) = state.relax.as_ref() {
+                report.relax = relax_in_planes(self, col, model, &mut x, hints, &pinned, opt);
+            }
+            // The relaxed garment keeps its spread: only the edge pushes and the last
+            // vertex recovery follow, no adjustment round to pile the stretch up again
+            // (with one, the stretch p99 gain of the relaxation was lost: 0.15 → 0.22 on
+            // female_sportsuit01 × fight01).
+            0
+        } else {
+            usize::from(opt.drape.steps > 0)
+        };
+        let t_relax = ms(t);
+        if opt.drape.steps > 0 || relaxed {
+            // The drape and the relaxation keep vertices out only approximately; the
+            // closing pass keeps vertices and edges out exactly.
             ctx.run(
                 &mut x,
                 hints,
                 &mut pinned,
-                1,
+                finish_rounds,
                 &mut report,
                 &mut t_pa,
                 &mut t_rec,
             );
         }
-        let t_drape = ms(t);
 
         let hits = col.hits(&x, hints, 0.0);
         report.pinched = pinned.iter().filter(|&&p| p).count();
@@ -336,6 +374,7 @@ impl Binding {
             ("position_adjust", t_pa),
             ("recovery", t_rec),
             ("drape", t_drape),
+            ("relax", t_relax),
             ("total", ms(t_total)),
         ];
         Ok((
@@ -380,6 +419,65 @@ fn rest_load_compensation(
         .collect()
 }
 
+/// Relax `x` with [`RelaxModel::relax`] inside the half-spaces of the closest points of its
+/// vertices and of its edge middles (one search each, at the start).
+fn relax_in_planes(
+    b: &Binding,
+    col: Colliders<'_>,
+    model: &RelaxModel,
+    x: &mut [DVec3],
+    hints: &mut [u32],
+    pinned: &[bool],
+    opt: &DressOptions,
+) -> RelaxReport {
+    let hits = col.hits(x, hints, opt.clearance);
+    let vertex_planes = collision_planes(&hits, pinned, opt.clearance);
+    let s = col.count();
+    let hints: &[u32] = hints;
+    let middle_planes: Vec<Option<Plane>> = b
+        .working
+        .edges
+        .par_iter()
+        .map(|e| {
+            let (i, j) = (e[0] as usize, e[1] as usize);
+            if pinned[i] || pinned[j] {
+                return None;
+            }
+            let (hi, hj) = (&hits[i], &hits[j]);
+            let len = (x[j] - x[i]).length();
+            if hi.distance + hj.distance > len + 4.0 * opt.clearance {
+                // Too far from the body for the middle to reach it: the half-space halfway
+                // between the two ends' will do.
+                let normal = (hi.normal + hj.normal).try_normalize()?;
+                return (hi.distance.min(hj.distance) < COLLISION_REACH).then_some(Plane {
+                    point: 0.5 * (hi.hit.point + hj.hit.point),
+                    normal,
+                    offset: opt.clearance,
+                });
+            }
+            let h = col.closest(
+                0.5 * (x[i] + x[j]),
+                &hints[i * s..(i + 1) * s],
+                opt.clearance,
+            );
+            (h.distance < COLLISION_REACH).then_some(Plane {
+                point: h.hit.point,
+                normal: h.normal,
+                offset: opt.clearance,
+            })
+        })
+        .collect();
+    let band = (1.0 - opt.compression, 1.0 + opt.threshold);
+    model.relax(
+        x,
+        &vertex_planes,
+        &middle_planes,
+        pinned,
+        band,
+        opt.relax_iterations,
+    )
+}
+
 /// Extra pushes for the edges still crossing after the rounds.
 const EDGE_SWEEPS: usize = 4;
 
@@ -405,14 +503,16 @@ fn sweep_crossing_edges(
     total
 }
 
+/// How far from the body (metres) a vertex gets a collision half-space.
+const COLLISION_REACH: f64 = 0.03;
+
 /// Half-spaces from the closest points (body, or the layer that decides) for every free
 /// vertex near them.
 fn collision_planes(hits: &[SignedHit], pinned: &[bool], clearance: f64) -> Vec<Option<Plane>> {
-    const REACH: f64 = 0.03;
     hits.iter()
         .zip(pinned)
         .map(|(h, &p)| {
-            (!p && h.distance < REACH).then_some(Plane {
+            (!p && h.distance < COLLISION_REACH).then_some(Plane {
                 point: h.hit.point,
                 normal: h.normal,
                 offset: clearance,

@@ -21,6 +21,7 @@ pub mod position_adjust;
 pub mod pseudo_normals;
 pub mod recover;
 pub mod rotation;
+pub mod strain_relax;
 pub mod stretch;
 pub mod surface;
 pub mod untangle;

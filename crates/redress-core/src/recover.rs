@@ -12,6 +12,10 @@ use rayon::prelude::*;
 /// Alternating projections tried before a vertex is called pinched.
 const GAP_PROJECTIONS: usize = 6;
 
+/// Pushes out of the layers, per layer, before a vertex is left to the next round: a push
+/// off one triangle of a wrinkled inner layer can land behind a neighbouring fold.
+const LAYER_PUSHES: usize = 8;
+
 /// What one recovery pass did.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct RecoverCount {
@@ -99,7 +103,7 @@ pub fn recover_vertices_from(
             }
             let hint = &hints[i * s..(i + 1) * s];
             let mut target = h.hit.point + h.normal * clearance;
-            for _ in 0..2 * col.layers.len() {
+            for _ in 0..LAYER_PUSHES * col.layers.len() {
                 let again = col.closest(target, hint, clearance);
                 if again.distance >= clearance - tol {
                     break;

@@ -159,6 +159,7 @@ fn bind_options(o: Option<&Bound<'_, PyDict>>) -> PyResult<core::BindOptions> {
         repair: r.get("repair", d.repair)?,
         repair_iterations: r.get("repair_iterations", d.repair_iterations)?,
         threshold: r.get("threshold", d.threshold)?,
+        relax_iterations: r.get("relax_iterations", d.relax_iterations)?,
     };
     r.finish()?;
     Ok(out)
@@ -217,6 +218,7 @@ fn dress_options(o: Option<&Bound<'_, PyDict>>) -> PyResult<(core::DressOptions,
         rounds: r.get("rounds", d.rounds)?,
         edge_recovery: r.get("edge_recovery", d.edge_recovery)?,
         drape: drape_options(&mut r)?,
+        relax_iterations: r.get("relax_iterations", d.relax_iterations)?,
     };
     let threads: usize = r.get("threads", 0usize)?;
     r.finish()?;
@@ -271,6 +273,9 @@ fn report_dict<'py>(py: Python<'py>, out: &core::DressOutput) -> PyResult<Bound<
     d.set_item("cg_residuals", r.drape.cg_residuals.clone())?;
     d.set_item("drape_contacts", r.drape.contacts.clone())?;
     d.set_item("drape_step_ms", r.drape.step_ms.clone())?;
+    d.set_item("relax_iterations", r.relax.iterations)?;
+    d.set_item("relax_cg_iterations", r.relax.cg_iterations)?;
+    d.set_item("relax_cg_residual", r.relax.cg_residual)?;
     Ok(d)
 }
 

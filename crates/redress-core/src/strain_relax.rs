@@ -1,0 +1,493 @@
+//! Global strain relaxation: a projective-dynamics solve (Bouaziz et al. 2014) that spreads
+//! the stretch a pose forces on the garment over the whole mesh, inside the collision
+//! half-spaces of its vertices and edge middles.
+//!
+//! Position adjustment is local: each Gauss–Seidel correction moves two vertices, so a
+//! stretch forced by the body (a shoulder bulging under LBS) stays where it is, piled on a
+//! few edges. Here every iteration projects each constraint on its own (the local step:
+//! an edge to its length band, a vertex and an edge middle to their half-spaces), then
+//! solves one sparse linear system for the positions closest to all projections at once
+//! (the global step). The system matrix depends only on the garment and is built once.
+//! Its vertex terms make it well conditioned (condition number below ~10), so a few
+//! warm-started conjugate-gradient iterations solve the global step: cost linear in the
+//! garment's size. A sparse Cholesky factorization (`faer`) was measured first: 1.9 ms
+//! per iteration on an 8.4k-vertex garment and 64 ms on 110k (plus 0.5 s to factor),
+//! against the CG figures in the bench notes; it also grew faster than linearly.
+//!
+//! Energy: `Σ_e w_e |x_i − x_j − d_e|² + W_v Σ_i |x_i − p_i|² + W_m Σ_e |(x_i + x_j)/2 − q_e|²`
+//! with `w_e = 1 / L_e` (a spring of uniform material), `d_e` the edge clamped to
+//! `[lo, hi]·L_e`, `p_i`, `q_e` the vertex and middle projected into their half-spaces
+//! (themselves when already inside), `W = weight · mean(w_e)`. The vertex terms double as
+//! the proximal term that keeps the matrix positive definite.
+
+use crate::error::{Error, Result};
+use crate::mesh::edge_triangles;
+use crate::pcg::dot;
+use crate::position_adjust::{Plane, Springs};
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Weight of the vertex half-space terms, relative to the mean spring weight.
+pub const VERTEX_WEIGHT: f64 = 5.0;
+/// Weight of the edge-middle half-space terms, relative to the mean spring weight.
+pub const MIDDLE_WEIGHT: f64 = 5.0;
+
+/// Weight of the cross springs (between the two vertices opposite an interior edge),
+/// relative to the edge springs.
+pub const CROSS_WEIGHT: f64 = 0.5;
+/// The band a cross spring is held to, `[CROSS_BAND, 1 / CROSS_BAND]` times its rest
+/// length: folding two equilateral triangles by 45° shortens it by about 8%. Measured on
+/// the 20 shared cases: weight 0.5 and band 0.9 lower the cusp share from 2.1% to 1.6%
+/// (median); a weight of 2 holds the mesh too stiffly and leaves more crossing edges.
+pub const CROSS_BAND: f64 = 0.9;
+
+/// Cross springs of a garment: for every interior edge, the two vertices opposite it, with
+/// their distance in `rest` `(n, 3)` as rest length. Holding them keeps the mesh from
+/// folding at its own scale (cusps).
+pub fn cross_springs(rest: &[DVec3], faces: &[[u32; 3]], edges: &[[u32; 2]]) -> Springs {
+    let mut out = Springs {
+        edges: Vec::new(),
+        rest: Vec::new(),
+    };
+    for tris in edge_triangles(faces, edges) {
+        if let [(_, o1), (_, o2)] = tris[..] {
+            let l = (rest[o2 as usize] - rest[o1 as usize]).length();
+            if o1 != o2 && l > 0.0 {
+                out.edges.push([o1.min(o2), o1.max(o2)]);
+                out.rest.push(l);
+            }
+        }
+    }
+    out
+}
+
+/// The factored system of one garment (built once per binding).
+#[derive(Clone)]
+pub struct RelaxModel {
+    edges: Vec<[u32; 2]>,
+    rest: Vec<f64>,
+    weight: Vec<f64>,
+    cross: Springs,
+    cross_weight: Vec<f64>,
+    vertex_weight: f64,
+    middle_weight: f64,
+    matrix: ScalarMatrix,
+    n: usize,
+}
+
+/// A symmetric sparse matrix `A` applied to `(n, 3)` arrays as `A ⊗ I₃` (the same
+/// coefficients for x, y and z): a third of the work of 3×3 blocks.
+#[derive(Debug, Clone)]
+struct ScalarMatrix {
+    diag: Vec<f64>,
+    offsets: Vec<u32>,
+    cols: Vec<u32>,
+    vals: Vec<f64>,
+}
+
+/// Rows below which [`ScalarMatrix::mul`] stays on one thread.
+const SERIAL_BELOW: usize = 16_384;
+
+impl ScalarMatrix {
+    fn with_pattern(n: usize, pairs: &[[u32; 2]]) -> Self {
+        let mut rows: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for p in pairs {
+            rows[p[0] as usize].push(p[1]);
+            rows[p[1] as usize].push(p[0]);
+        }
+        let mut offsets = Vec::with_capacity(n + 1);
+        let mut cols = Vec::new();
+        offsets.push(0);
+        for r in &mut rows {
+            r.sort_unstable();
+            r.dedup();
+            cols.extend_from_slice(r);
+            offsets.push(cols.len() as u32);
+        }
+        let vals = vec![0.0; cols.len()];
+        Self {
+            diag: vec![0.0; n],
+            offsets,
+            cols,
+            vals,
+        }
+    }
+
+    fn add(&mut self, i: u32, j: u32, v: f64) {
+        if i == j {
+            self.diag[i as usize] += v;
+            return;
+        }
+        for (r, c) in [(i, j), (j, i)] {
+            let (s, e) = (
+                self.offsets[r as usize] as usize,
+                self.offsets[r as usize + 1] as usize,
+            );
+            if let Ok(k) = self.cols[s..e].binary_search(&c) {
+                self.vals[s + k] += v;
+            }
+        }
+    }
+
+    fn mul(&self, x: &[DVec3], y: &mut [DVec3]) {
+        let row = |i: usize| {
+            let mut acc = x[i] * self.diag[i];
+            for s in self.offsets[i] as usize..self.offsets[i + 1] as usize {
+                acc += x[self.cols[s] as usize] * self.vals[s];
+            }
+            acc
+        };
+        if y.len() < SERIAL_BELOW {
+            y.iter_mut().enumerate().for_each(|(i, yi)| *yi = row(i));
+        } else {
+            y.par_iter_mut()
+                .enumerate()
+                .for_each(|(i, yi)| *yi = row(i));
+        }
+    }
+
+    /// Jacobi-preconditioned CG on `A x = b` from `x` as given, `iterations` of them;
+    /// entries with `free[i] == false` keep their value. Returns (iterations, residual
+    /// relative to the starting one).
+    fn solve(
+        &self,
+        b: &[DVec3],
+        x: &mut [DVec3],
+        free: &[bool],
+        iterations: usize,
+    ) -> (usize, f64) {
+        let n = b.len();
+        let mask = |v: &mut [DVec3]| {
+            v.iter_mut().zip(free).for_each(|(vi, &f)| {
+                if !f {
+                    *vi = DVec3::ZERO;
+                }
+            })
+        };
+        let mut r = vec![DVec3::ZERO; n];
+        self.mul(x, &mut r);
+        r.iter_mut().zip(b).for_each(|(ri, bi)| *ri = *bi - *ri);
+        mask(&mut r);
+        let r0 = dot(&r, &r).sqrt().max(1e-300);
+        let inv: Vec<f64> = self
+            .diag
+            .iter()
+            .map(|d| if *d > 0.0 { 1.0 / d } else { 0.0 })
+            .collect();
+        let mut z: Vec<DVec3> = r.iter().zip(&inv).map(|(ri, m)| *ri * *m).collect();
+        let mut p = z.clone();
+        let mut rz = dot(&r, &z);
+        let mut q = vec![DVec3::ZERO; n];
+        let mut done = 0;
+        for _ in 0..iterations {
+            if dot(&r, &r) < 1e-300 {
+                break;
+            }
+            self.mul(&p, &mut q);
+            mask(&mut q);
+            let pq = dot(&p, &q);
+            if pq.abs() < 1e-300 {
+                break;
+            }
+            let alpha = rz / pq;
+            x.iter_mut().zip(&p).for_each(|(xi, pi)| *xi += *pi * alpha);
+            r.iter_mut().zip(&q).for_each(|(ri, qi)| *ri -= *qi * alpha);
+            z.iter_mut()
+                .zip(r.iter().zip(&inv))
+                .for_each(|(zi, (ri, m))| *zi = *ri * *m);
+            let rz_new = dot(&r, &z);
+            let beta = rz_new / rz.max(1e-300);
+            rz = rz_new;
+            p.iter_mut()
+                .zip(&z)
+                .for_each(|(pi, zi)| *pi = *zi + *pi * beta);
+            done += 1;
+        }
+        (done, dot(&r, &r).sqrt() / r0)
+    }
+}
+
+/// Conjugate-gradient iterations per global step (warm-started from the last positions).
+/// Always this many: a stop on a residual relative to the right-hand side would depend on
+/// where the garment is in space, and dressing must commute with moving the body rigidly.
+/// Five reach the quality of a converged solve on the 20 shared cases (three do not).
+const CG_ITERATIONS: usize = 5;
+
+impl std::fmt::Debug for RelaxModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RelaxModel")
+            .field("vertices", &self.n)
+            .field("edges", &self.edges.len())
+            .finish()
+    }
+}
+
+/// What one relaxation did.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RelaxReport {
+    /// Projective-dynamics iterations run.
+    pub iterations: usize,
+    /// Conjugate-gradient iterations over all of them.
+    pub cg_iterations: usize,
+    /// Residual of the last global step relative to its starting residual.
+    pub cg_residual: f64,
+}
+
+impl RelaxModel {
+    /// Factor the system for `n` vertices, the edge `springs` (rest lengths `L_e`,
+    /// metres) and the `cross` springs (see [`cross_springs`]; may be empty).
+    pub fn new(n: usize, springs: &Springs, cross: &Springs) -> Result<Self> {
+        let bad = |m: String| Error::InvalidMesh(m);
+        if n == 0 || springs.edges.is_empty() {
+            return Err(bad("strain relaxation needs a garment with edges".into()));
+        }
+        let weight: Vec<f64> = springs
+            .rest
+            .iter()
+            .map(|&l| if l > 0.0 { 1.0 / l } else { 0.0 })
+            .collect();
+        let mean = weight.iter().sum::<f64>() / weight.len() as f64;
+        if !(mean.is_finite() && mean > 0.0) {
+            return Err(bad("garment edges have no length".into()));
+        }
+        let (vertex_weight, middle_weight) = (VERTEX_WEIGHT * mean, MIDDLE_WEIGHT * mean);
+        let cw = CROSS_WEIGHT;
+        let cross_weight: Vec<f64> = cross
+            .rest
+            .iter()
+            .map(|&l| if l > 0.0 { cw / l } else { 0.0 })
+            .collect();
+        for (what, list) in [("edge", springs), ("cross spring", cross)] {
+            if let Some(e) = list
+                .edges
+                .iter()
+                .find(|e| e[0] as usize >= n || e[1] as usize >= n || e[0] == e[1])
+            {
+                return Err(bad(format!(
+                    "{what} ({}, {}) is not a pair of {n} vertices",
+                    e[0], e[1]
+                )));
+            }
+        }
+        let pairs: Vec<[u32; 2]> = springs.edges.iter().chain(&cross.edges).copied().collect();
+        let mut matrix = ScalarMatrix::with_pattern(n, &pairs);
+        let mut add = |i: u32, j: u32, v: f64| matrix.add(i, j, v);
+        for i in 0..n as u32 {
+            add(i, i, vertex_weight);
+        }
+        // Spring (e_i − e_j)(e_i − e_j)ᵀ w and middle ¼(e_i + e_j)(e_i + e_j)ᵀ W_m.
+        let m = 0.25 * middle_weight;
+        for (e, &w) in springs.edges.iter().zip(&weight) {
+            add(e[0], e[0], w + m);
+            add(e[1], e[1], w + m);
+            add(e[0], e[1], m - w);
+        }
+        for (e, &w) in cross.edges.iter().zip(&cross_weight) {
+            add(e[0], e[0], w);
+            add(e[1], e[1], w);
+            add(e[0], e[1], -w);
+        }
+        Ok(Self {
+            edges: springs.edges.clone(),
+            rest: springs.rest.clone(),
+            weight,
+            cross: cross.clone(),
+            cross_weight,
+            vertex_weight,
+            middle_weight,
+            matrix,
+            n,
+        })
+    }
+
+    /// Number of vertices the model was built for.
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// Whether the model has no vertex (never: [`RelaxModel::new`] refuses that).
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// Relax `x` `(n, 3)` in place for `iterations` iterations. `vertex_planes` `(n,)` and
+    /// `middle_planes` `(e,)` (edge order of the springs; either may be empty) are the
+    /// half-spaces to stay in; each edge is held to `[lo, hi]` times its rest length.
+    /// Pinned vertices `(n,)` do not move.
+    pub fn relax(
+        &self,
+        x: &mut [DVec3],
+        vertex_planes: &[Option<Plane>],
+        middle_planes: &[Option<Plane>],
+        pinned: &[bool],
+        band: (f64, f64),
+        iterations: usize,
+    ) -> RelaxReport {
+        let n = self.n;
+        if x.len() != n || iterations == 0 {
+            return RelaxReport::default();
+        }
+        let free: Vec<bool> = (0..n)
+            .map(|i| !pinned.get(i).copied().unwrap_or(false))
+            .collect();
+        let (lo, hi) = band;
+        let mut report = RelaxReport::default();
+        for _ in 0..iterations {
+            let mut b = vec![DVec3::ZERO; n];
+            for (i, xi) in x.iter().enumerate() {
+                let p = vertex_planes.get(i).copied().flatten();
+                b[i] += into_half_space(*xi, p) * self.vertex_weight;
+            }
+            for (k, (e, (&l0, &w))) in self
+                .edges
+                .iter()
+                .zip(self.rest.iter().zip(&self.weight))
+                .enumerate()
+            {
+                let (i, j) = (e[0] as usize, e[1] as usize);
+                let d = x[i] - x[j];
+                let l = d.length();
+                let target = if l > 0.0 {
+                    d * (l.clamp(lo * l0, hi * l0) / l)
+                } else {
+                    d
+                };
+                b[i] += target * w;
+                b[j] -= target * w;
+                let mid = 0.5 * (x[i] + x[j]);
+                let q = into_half_space(mid, middle_planes.get(k).copied().flatten());
+                let m = q * (0.5 * self.middle_weight);
+                b[i] += m;
+                b[j] += m;
+            }
+            let (clo, chi) = (CROSS_BAND, 1.0 / CROSS_BAND);
+            for (e, (&l0, &w)) in self
+                .cross
+                .edges
+                .iter()
+                .zip(self.cross.rest.iter().zip(&self.cross_weight))
+            {
+                let (i, j) = (e[0] as usize, e[1] as usize);
+                let d = x[i] - x[j];
+                let l = d.length();
+                let target = if l > 0.0 {
+                    d * (l.clamp(clo * l0, chi * l0) / l)
+                } else {
+                    d
+                };
+                b[i] += target * w;
+                b[j] -= target * w;
+            }
+            let (its, residual) = self.matrix.solve(&b, x, &free, CG_ITERATIONS);
+            report.iterations += 1;
+            report.cg_iterations += its;
+            report.cg_residual = residual;
+        }
+        report
+    }
+}
+
+/// `p` projected into the half-space `(y − point) · normal ≥ offset` (unchanged if none).
+#[inline]
+fn into_half_space(p: DVec3, plane: Option<Plane>) -> DVec3 {
+    match plane {
+        Some(pl) => {
+            let h = (p - pl.point).dot(pl.normal);
+            if h < pl.offset {
+                p + pl.normal * (pl.offset - h)
+            } else {
+                p
+            }
+        }
+        None => p,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn none() -> Springs {
+        Springs {
+            edges: Vec::new(),
+            rest: Vec::new(),
+        }
+    }
+
+    fn strip(n: usize, stretch: f64) -> (Vec<DVec3>, Springs) {
+        let mut x = Vec::new();
+        for i in 0..=n {
+            x.push(DVec3::new(i as f64 * stretch, 0.0, 0.0));
+            x.push(DVec3::new(i as f64 * stretch, 1.0, 0.0));
+        }
+        let mut edges = Vec::new();
+        let mut rest = Vec::new();
+        for i in 0..n as u32 {
+            let (a, b, c, d) = (2 * i, 2 * i + 1, 2 * i + 2, 2 * i + 3);
+            edges.extend([[a, c], [b, d], [a, b], [a, d]]);
+            rest.extend([1.0, 1.0, 1.0, 2f64.sqrt()]);
+        }
+        edges.push([2 * n as u32, 2 * n as u32 + 1]);
+        rest.push(1.0);
+        (x, Springs { edges, rest })
+    }
+
+    #[test]
+    fn a_strip_within_its_band_is_a_fixed_point() {
+        let (x0, springs) = strip(10, 1.0);
+        let model = RelaxModel::new(x0.len(), &springs, &none()).unwrap();
+        let mut x = x0.clone();
+        model.relax(&mut x, &[], &[], &[], (0.7, 1.01), 20);
+        for (a, b) in x.iter().zip(&x0) {
+            assert!((*a - *b).length() < 1e-9, "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn relaxation_spreads_a_forced_stretch() {
+        // Two ends pinned 30% apart with all the stretch on the last edge (+300%): after
+        // relaxing, every edge along the strip carries about the mean 30%.
+        let (mut x, springs) = strip(10, 1.0);
+        let n = x.len();
+        for p in x.iter_mut().skip(n - 2) {
+            p.x += 3.0;
+        }
+        let mut pinned = vec![false; n];
+        for k in [0, 1, n - 2, n - 1] {
+            pinned[k] = true;
+        }
+        let model = RelaxModel::new(n, &springs, &none()).unwrap();
+        model.relax(&mut x, &[], &[], &pinned, (0.7, 1.01), 400);
+        let along: Vec<f64> = (0..10).map(|i| x[2 * i + 2].x - x[2 * i].x).collect();
+        let mean = along.iter().sum::<f64>() / along.len() as f64;
+        assert!((mean - 1.3).abs() < 1e-6, "{mean}");
+        for l in &along {
+            assert!((l - 1.3).abs() < 0.07, "{along:?}");
+        }
+    }
+
+    #[test]
+    fn vertices_end_in_their_half_spaces_when_nothing_pulls() {
+        let (mut x, springs) = strip(4, 1.0);
+        let plane = Plane {
+            point: DVec3::new(0.0, 0.0, 0.5),
+            normal: DVec3::Z,
+            offset: 0.0,
+        };
+        let planes = vec![Some(plane); x.len()];
+        let model = RelaxModel::new(x.len(), &springs, &none()).unwrap();
+        model.relax(&mut x, &planes, &[], &[], (0.7, 1.01), 200);
+        for p in &x {
+            assert!(p.z > 0.5 - 1e-3, "{p}");
+        }
+    }
+
+    #[test]
+    fn bad_springs_are_an_error() {
+        let springs = Springs {
+            edges: vec![[0, 5]],
+            rest: vec![1.0],
+        };
+        assert!(RelaxModel::new(3, &springs, &none()).is_err());
+    }
+}
