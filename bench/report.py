@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-STAGES = ("conform", "position_adjust", "recovery", "drape", "total")
+STAGES = ("conform", "position_adjust", "recovery", "drape", "relax", "total")
 METHODS = ("redress", "skinning_transfer", "makehuman_lbs", "paper_reference")
 
 

@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import BUNDLED, load, summary  # noqa: E402
 
-STAGES = ("bind", "conform", "position_adjust", "recovery", "drape", "total")
+STAGES = ("bind", "conform", "position_adjust", "recovery", "drape", "relax", "total")
 
 
 def _status_kb(key: str) -> int:

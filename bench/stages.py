@@ -7,7 +7,7 @@ import numpy as np
 from common import Case, load, summary, timed_ms
 from redress.api import bind
 
-STAGES = ("conform", "position_adjust", "recovery", "drape", "total")
+STAGES = ("conform", "position_adjust", "recovery", "drape", "relax", "total")
 THREADS = {"1": 1, "all": 0}
 
 

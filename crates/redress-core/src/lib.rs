@@ -2,7 +2,7 @@
 //!
 //! The pipeline follows Zhong, "Fast Virtual Garment Dressing on Posed Human Model" (2008):
 //! [`bind`] (rest repair + distance map) → [`conform`] → [`position_adjust`] ⇄
-//! [`recover`] → [`drape`]. Every length is in metres; arrays of points are `(n, 3)`
+//! [`recover`] → [`drape`] → [`strain_relax`]. Every length is in metres; arrays of points are `(n, 3)`
 //! as `Vec<DVec3>`; triangles are `(m, 3)` 0-based vertex indices, counter-clockwise seen
 //! from outside.
 #![warn(missing_docs)]
