@@ -221,8 +221,11 @@ class Binding:
 
         ``frames`` is a ``(f, nb, 3)`` array or any iterable of ``(nb, 3)`` positions.
         After the first frame the iteration budget is reduced (``sequence_rounds``,
-        ``sequence_adjust_passes``, ``sequence_drape_steps`` override it; defaults 1 round,
-        40 passes, 1 drape step, measured in ``bench/SEQUENCE.md``) and velocities carry
+        ``sequence_adjust_passes``, ``sequence_drape_steps``, ``sequence_relax_iterations``
+        override it; defaults 1 round, 40 passes, 1 drape step, 15 relaxation iterations
+        (none if the binding dresses without), measured in ``bench/SEQUENCE.md``: 15 instead
+        of 40 make warm frames 2× faster than cold ones in 7 of 8 shared sequences, not 0,
+        at the same temporal measure) and velocities carry
         over so the drape is continuous (``sequence_velocity_scale`` scales them, default
         0.5; ``sequence_correction_scale`` scales the previous frame's correction carried
         over the conformed pose, default 0.9 — both chosen on the temporal measure in
@@ -238,8 +241,10 @@ class Binding:
             "sequence_drape_steps", later.pop("sequence_drape_steps", 1)
         )
         relax = options.pop("sequence_relax_iterations", later.pop("sequence_relax_iterations", None))
-        if relax is not None:
-            later["relax_iterations"] = relax
+        if relax is None:
+            full = options.get("relax_iterations", self.options.get("relax_iterations", 40))
+            relax = min(15, int(full))
+        later["relax_iterations"] = relax
         vscale = float(options.pop("sequence_velocity_scale", later.pop("sequence_velocity_scale", 0.5)))
         cscale = float(options.pop("sequence_correction_scale",
                                    later.pop("sequence_correction_scale", 0.9)))
