@@ -25,23 +25,53 @@ pub struct BlockMatrix {
     pub vals: Vec<DMat3>,
 }
 
+/// What [`pcg`] needs of a symmetric positive definite matrix acting on `(n, 3)` arrays.
+pub trait Operator {
+    /// `y = A x`.
+    fn mul(&self, x: &[DVec3], y: &mut [DVec3]);
+    /// The inverse of each row's 3×3 diagonal block (the Jacobi preconditioner) `(n,)`.
+    fn jacobi(&self) -> Vec<DMat3>;
+}
+
+/// Compressed rows `(offsets (n + 1,), columns)` of the symmetric pairs `pairs` (i ≠ j),
+/// each row's columns sorted and unique.
+pub fn symmetric_pattern(n: usize, pairs: &[[u32; 2]]) -> (Vec<u32>, Vec<u32>) {
+    let mut rows: Vec<Vec<u32>> = vec![Vec::new(); n];
+    for p in pairs {
+        rows[p[0] as usize].push(p[1]);
+        rows[p[1] as usize].push(p[0]);
+    }
+    let mut offsets = Vec::with_capacity(n + 1);
+    let mut cols = Vec::new();
+    offsets.push(0);
+    for r in &mut rows {
+        r.sort_unstable();
+        r.dedup();
+        cols.extend_from_slice(r);
+        offsets.push(cols.len() as u32);
+    }
+    (offsets, cols)
+}
+
+/// Rows `chunk` of `y = A x` for a matrix of `(n, 3)` rows, on one thread below
+/// [`SERIAL_BELOW`] rows and in parallel chunks above (each row on its own: deterministic).
+pub fn rows_mul(y: &mut [DVec3], row: impl Fn(usize) -> DVec3 + Sync) {
+    let chunk = |(c, ys): (usize, &mut [DVec3])| {
+        for (k, yi) in ys.iter_mut().enumerate() {
+            *yi = row(c * CHUNK + k);
+        }
+    };
+    if y.len() < SERIAL_BELOW {
+        y.chunks_mut(CHUNK).enumerate().for_each(chunk);
+    } else {
+        y.par_chunks_mut(CHUNK).enumerate().for_each(chunk);
+    }
+}
+
 impl BlockMatrix {
     /// An all-zero matrix with the sparsity of the symmetric pairs `pairs` (i ≠ j).
     pub fn with_pattern(n: usize, pairs: &[[u32; 2]]) -> Self {
-        let mut rows: Vec<Vec<u32>> = vec![Vec::new(); n];
-        for p in pairs {
-            rows[p[0] as usize].push(p[1]);
-            rows[p[1] as usize].push(p[0]);
-        }
-        let mut offsets = Vec::with_capacity(n + 1);
-        let mut cols = Vec::new();
-        offsets.push(0);
-        for r in &mut rows {
-            r.sort_unstable();
-            r.dedup();
-            cols.extend_from_slice(r);
-            offsets.push(cols.len() as u32);
-        }
+        let (offsets, cols) = symmetric_pattern(n, pairs);
         let nnz = cols.len();
         Self {
             diag: vec![DMat3::ZERO; n],
@@ -68,25 +98,32 @@ impl BlockMatrix {
 
     /// `y = A x`.
     pub fn mul(&self, x: &[DVec3], y: &mut [DVec3]) {
-        let row = |c: usize, ys: &mut [DVec3]| {
-            for (k, yi) in ys.iter_mut().enumerate() {
-                let i = c * CHUNK + k;
-                let mut acc = self.diag[i] * x[i];
-                for s in self.offsets[i] as usize..self.offsets[i + 1] as usize {
-                    acc += self.vals[s] * x[self.cols[s] as usize];
-                }
-                *yi = acc;
+        rows_mul(y, |i| {
+            let mut acc = self.diag[i] * x[i];
+            for s in self.offsets[i] as usize..self.offsets[i + 1] as usize {
+                acc += self.vals[s] * x[self.cols[s] as usize];
             }
-        };
-        if y.len() < SERIAL_BELOW {
-            y.chunks_mut(CHUNK)
-                .enumerate()
-                .for_each(|(c, ys)| row(c, ys));
-        } else {
-            y.par_chunks_mut(CHUNK)
-                .enumerate()
-                .for_each(|(c, ys)| row(c, ys));
-        }
+            acc
+        });
+    }
+}
+
+impl Operator for BlockMatrix {
+    fn mul(&self, x: &[DVec3], y: &mut [DVec3]) {
+        BlockMatrix::mul(self, x, y)
+    }
+
+    fn jacobi(&self) -> Vec<DMat3> {
+        self.diag
+            .iter()
+            .map(|d| {
+                if d.determinant().abs() > 1e-300 {
+                    d.inverse()
+                } else {
+                    DMat3::IDENTITY
+                }
+            })
+            .collect()
     }
 }
 
@@ -116,8 +153,10 @@ pub struct CgReport {
 
 /// Solve `A x = b` for `x` (start from `x` as given) with block-Jacobi preconditioned CG.
 /// Entries with `free[i] == false` are held at their start value (the constraint filter).
-pub fn pcg(
-    a: &BlockMatrix,
+/// Stops after `max_iter` iterations or once the residual is within `tol` of `|b|` (0: run
+/// them all).
+pub fn pcg<A: Operator>(
+    a: &A,
     b: &[DVec3],
     x: &mut [DVec3],
     free: &[bool],
@@ -132,17 +171,7 @@ pub fn pcg(
             }
         })
     };
-    let precond: Vec<DMat3> = a
-        .diag
-        .iter()
-        .map(|d| {
-            if d.determinant().abs() > 1e-300 {
-                d.inverse()
-            } else {
-                DMat3::IDENTITY
-            }
-        })
-        .collect();
+    let precond = a.jacobi();
     let mut r = vec![DVec3::ZERO; n];
     a.mul(x, &mut r);
     r.iter_mut().zip(b).for_each(|(ri, bi)| *ri = *bi - *ri);
@@ -160,7 +189,7 @@ pub fn pcg(
         relative_residual: dot(&r, &r).sqrt() / bnorm,
     };
     for it in 0..max_iter {
-        if report.relative_residual <= tol {
+        if report.relative_residual <= tol || rz.abs() < 1e-300 {
             break;
         }
         a.mul(&p, &mut q);

@@ -186,11 +186,12 @@ pub fn residual(x: &[DVec3], springs: &Springs, threshold: f64, compression: f64
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn strip(n: usize, stretch: f64) -> (Vec<DVec3>, Springs) {
-        // A strip of n quads (two rows of vertices), rest edge length 1, stretched along x.
+    /// A strip of `n` quads (two rows of vertices), rest edge length 1, its vertices
+    /// spread `stretch` times along x.
+    pub(crate) fn strip(n: usize, stretch: f64) -> (Vec<DVec3>, Springs) {
         let mut x = Vec::new();
         for i in 0..=n {
             x.push(DVec3::new(i as f64 * stretch, 0.0, 0.0));

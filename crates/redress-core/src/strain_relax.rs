@@ -22,10 +22,9 @@
 
 use crate::error::{Error, Result};
 use crate::mesh::edge_triangles;
-use crate::pcg::dot;
+use crate::pcg::{pcg, rows_mul, symmetric_pattern, Operator};
 use crate::position_adjust::{Plane, Springs};
-use glam::DVec3;
-use rayon::prelude::*;
+use glam::{DMat3, DVec3};
 
 /// Weight of the vertex half-space terms, relative to the mean spring weight.
 pub const VERTEX_WEIGHT: f64 = 5.0;
@@ -61,7 +60,7 @@ pub fn cross_springs(rest: &[DVec3], faces: &[[u32; 3]], edges: &[[u32; 2]]) -> 
     out
 }
 
-/// The factored system of one garment (built once per binding).
+/// The relaxation system of one garment (built once per binding).
 #[derive(Clone)]
 pub struct RelaxModel {
     edges: Vec<[u32; 2]>,
@@ -76,7 +75,8 @@ pub struct RelaxModel {
 }
 
 /// A symmetric sparse matrix `A` applied to `(n, 3)` arrays as `A ⊗ I₃` (the same
-/// coefficients for x, y and z): a third of the work of 3×3 blocks.
+/// coefficients for x, y and z): a third of the work of the drape's 3×3 blocks (measured on
+/// an 8.4k-vertex garment: 40 relaxation iterations in 31 ms against 61 ms with blocks).
 #[derive(Debug, Clone)]
 struct ScalarMatrix {
     diag: Vec<f64>,
@@ -85,25 +85,9 @@ struct ScalarMatrix {
     vals: Vec<f64>,
 }
 
-/// Rows below which [`ScalarMatrix::mul`] stays on one thread.
-const SERIAL_BELOW: usize = 16_384;
-
 impl ScalarMatrix {
     fn with_pattern(n: usize, pairs: &[[u32; 2]]) -> Self {
-        let mut rows: Vec<Vec<u32>> = vec![Vec::new(); n];
-        for p in pairs {
-            rows[p[0] as usize].push(p[1]);
-            rows[p[1] as usize].push(p[0]);
-        }
-        let mut offsets = Vec::with_capacity(n + 1);
-        let mut cols = Vec::new();
-        offsets.push(0);
-        for r in &mut rows {
-            r.sort_unstable();
-            r.dedup();
-            cols.extend_from_slice(r);
-            offsets.push(cols.len() as u32);
-        }
+        let (offsets, cols) = symmetric_pattern(n, pairs);
         let vals = vec![0.0; cols.len()];
         Self {
             diag: vec![0.0; n],
@@ -113,6 +97,7 @@ impl ScalarMatrix {
         }
     }
 
+    /// Add `v` at `(i, j)` and `(j, i)` (once on the diagonal).
     fn add(&mut self, i: u32, j: u32, v: f64) {
         if i == j {
             self.diag[i as usize] += v;
@@ -128,82 +113,35 @@ impl ScalarMatrix {
             }
         }
     }
+}
 
+impl Operator for ScalarMatrix {
     fn mul(&self, x: &[DVec3], y: &mut [DVec3]) {
-        let row = |i: usize| {
+        rows_mul(y, |i| {
             let mut acc = x[i] * self.diag[i];
             for s in self.offsets[i] as usize..self.offsets[i + 1] as usize {
                 acc += x[self.cols[s] as usize] * self.vals[s];
             }
             acc
-        };
-        if y.len() < SERIAL_BELOW {
-            y.iter_mut().enumerate().for_each(|(i, yi)| *yi = row(i));
-        } else {
-            y.par_iter_mut()
-                .enumerate()
-                .for_each(|(i, yi)| *yi = row(i));
-        }
+        });
     }
 
-    /// Jacobi-preconditioned CG on `A x = b` from `x` as given, `iterations` of them;
-    /// entries with `free[i] == false` keep their value. Returns (iterations, residual
-    /// relative to the starting one).
-    fn solve(
-        &self,
-        b: &[DVec3],
-        x: &mut [DVec3],
-        free: &[bool],
-        iterations: usize,
-    ) -> (usize, f64) {
-        let n = b.len();
-        let mask = |v: &mut [DVec3]| {
-            v.iter_mut().zip(free).for_each(|(vi, &f)| {
-                if !f {
-                    *vi = DVec3::ZERO;
-                }
-            })
-        };
-        let mut r = vec![DVec3::ZERO; n];
-        self.mul(x, &mut r);
-        r.iter_mut().zip(b).for_each(|(ri, bi)| *ri = *bi - *ri);
-        mask(&mut r);
-        let r0 = dot(&r, &r).sqrt().max(1e-300);
-        let inv: Vec<f64> = self
-            .diag
+    fn jacobi(&self) -> Vec<DMat3> {
+        self.diag
             .iter()
-            .map(|d| if *d > 0.0 { 1.0 / d } else { 0.0 })
-            .collect();
-        let mut z: Vec<DVec3> = r.iter().zip(&inv).map(|(ri, m)| *ri * *m).collect();
-        let mut p = z.clone();
-        let mut rz = dot(&r, &z);
-        let mut q = vec![DVec3::ZERO; n];
-        let mut done = 0;
-        for _ in 0..iterations {
-            if dot(&r, &r) < 1e-300 {
-                break;
-            }
-            self.mul(&p, &mut q);
-            mask(&mut q);
-            let pq = dot(&p, &q);
-            if pq.abs() < 1e-300 {
-                break;
-            }
-            let alpha = rz / pq;
-            x.iter_mut().zip(&p).for_each(|(xi, pi)| *xi += *pi * alpha);
-            r.iter_mut().zip(&q).for_each(|(ri, qi)| *ri -= *qi * alpha);
-            z.iter_mut()
-                .zip(r.iter().zip(&inv))
-                .for_each(|(zi, (ri, m))| *zi = *ri * *m);
-            let rz_new = dot(&r, &z);
-            let beta = rz_new / rz.max(1e-300);
-            rz = rz_new;
-            p.iter_mut()
-                .zip(&z)
-                .for_each(|(pi, zi)| *pi = *zi + *pi * beta);
-            done += 1;
-        }
-        (done, dot(&r, &r).sqrt() / r0)
+            .map(|&d| DMat3::from_diagonal(DVec3::splat(if d > 0.0 { 1.0 / d } else { 0.0 })))
+            .collect()
+    }
+}
+
+/// `d` scaled to a length within `[lo, hi]` times `rest` (unchanged if zero).
+#[inline]
+fn into_band(d: DVec3, rest: f64, lo: f64, hi: f64) -> DVec3 {
+    let l = d.length();
+    if l > 0.0 {
+        d * (l.clamp(lo * rest, hi * rest) / l)
+    } else {
+        d
     }
 }
 
@@ -229,7 +167,7 @@ pub struct RelaxReport {
     pub iterations: usize,
     /// Conjugate-gradient iterations over all of them.
     pub cg_iterations: usize,
-    /// Residual of the last global step relative to its starting residual.
+    /// Residual of the last global step relative to its right-hand side.
     pub cg_residual: f64,
 }
 
@@ -345,13 +283,7 @@ impl RelaxModel {
                 .enumerate()
             {
                 let (i, j) = (e[0] as usize, e[1] as usize);
-                let d = x[i] - x[j];
-                let l = d.length();
-                let target = if l > 0.0 {
-                    d * (l.clamp(lo * l0, hi * l0) / l)
-                } else {
-                    d
-                };
+                let target = into_band(x[i] - x[j], l0, lo, hi);
                 b[i] += target * w;
                 b[j] -= target * w;
                 let mid = 0.5 * (x[i] + x[j]);
@@ -368,20 +300,15 @@ impl RelaxModel {
                 .zip(self.cross.rest.iter().zip(&self.cross_weight))
             {
                 let (i, j) = (e[0] as usize, e[1] as usize);
-                let d = x[i] - x[j];
-                let l = d.length();
-                let target = if l > 0.0 {
-                    d * (l.clamp(clo * l0, chi * l0) / l)
-                } else {
-                    d
-                };
+                let target = into_band(x[i] - x[j], l0, clo, chi);
                 b[i] += target * w;
                 b[j] -= target * w;
             }
-            let (its, residual) = self.matrix.solve(&b, x, &free, CG_ITERATIONS);
+            // tol 0: always CG_ITERATIONS (see there).
+            let cg = pcg(&self.matrix, &b, x, &free, CG_ITERATIONS, 0.0);
             report.iterations += 1;
-            report.cg_iterations += its;
-            report.cg_residual = residual;
+            report.cg_iterations += cg.iterations;
+            report.cg_residual = cg.relative_residual;
         }
         report
     }
@@ -406,30 +333,13 @@ fn into_half_space(p: DVec3, plane: Option<Plane>) -> DVec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::position_adjust::tests::strip;
 
     fn none() -> Springs {
         Springs {
             edges: Vec::new(),
             rest: Vec::new(),
         }
-    }
-
-    fn strip(n: usize, stretch: f64) -> (Vec<DVec3>, Springs) {
-        let mut x = Vec::new();
-        for i in 0..=n {
-            x.push(DVec3::new(i as f64 * stretch, 0.0, 0.0));
-            x.push(DVec3::new(i as f64 * stretch, 1.0, 0.0));
-        }
-        let mut edges = Vec::new();
-        let mut rest = Vec::new();
-        for i in 0..n as u32 {
-            let (a, b, c, d) = (2 * i, 2 * i + 1, 2 * i + 2, 2 * i + 3);
-            edges.extend([[a, c], [b, d], [a, b], [a, d]]);
-            rest.extend([1.0, 1.0, 1.0, 2f64.sqrt()]);
-        }
-        edges.push([2 * n as u32, 2 * n as u32 + 1]);
-        rest.push(1.0);
-        (x, Springs { edges, rest })
     }
 
     #[test]
