@@ -53,8 +53,8 @@ pub fn symmetric_pattern(n: usize, pairs: &[[u32; 2]]) -> (Vec<u32>, Vec<u32>) {
     (offsets, cols)
 }
 
-/// Rows `chunk` of `y = A x` for a matrix of `(n, 3)` rows, on one thread below
-/// [`SERIAL_BELOW`] rows and in parallel chunks above (each row on its own: deterministic).
+/// `y = A x` row by row, `row(i)` giving row `i`, for `(n, 3)` arrays: on one thread below
+/// 16k rows and in parallel chunks above (each row on its own: deterministic).
 pub fn rows_mul(y: &mut [DVec3], row: impl Fn(usize) -> DVec3 + Sync) {
     let chunk = |(c, ys): (usize, &mut [DVec3])| {
         for (k, yi) in ys.iter_mut().enumerate() {

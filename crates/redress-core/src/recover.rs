@@ -66,7 +66,7 @@ pub fn recover_vertices(
 
 /// [`recover_vertices`] against every surface of `col`: each vertex is pushed out of the
 /// outermost surface it violates, again (a push out of one can violate another) up to
-/// [`LAYER_PUSHES`] times per layer; one still inside the body after that is pinned.
+/// 8 times per layer; one still inside the body after that is pinned.
 /// `hints` `(n, S)`.
 pub fn recover_vertices_in(
     col: Colliders<'_>,
