@@ -324,7 +324,7 @@ impl Binding {
         let finish_rounds = if relaxed {
             if state.relax.is_none() {
                 let cross = cross_springs(&self.bound, &self.faces, &self.working.edges);
-                state.relax = Some(RelaxModel::new(n, &self.working, &cross)?);
+                state.relax = Some(RelaxModel::new(n, &self.working, &cross, &self.bound)?);
             }
             if let Some(model) = state.relax.as_ref() {
                 report.relax = relax_in_planes(self, col, model, &mut x, hints, &pinned, opt);

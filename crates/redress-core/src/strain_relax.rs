@@ -18,7 +18,10 @@
 //! with `w_e = 1 / L_e` (a spring of uniform material), `d_e` the edge clamped to
 //! `[lo, hi]·L_e`, `p_i`, `q_e` the vertex and middle projected into their half-spaces
 //! (themselves when already inside), `W = weight · mean(w_e)`. The vertex terms double as
-//! the proximal term that keeps the matrix positive definite.
+//! the proximal term that keeps the matrix positive definite. Two more terms keep the
+//! relaxed mesh from folding at its own scale (cusps): cross springs between the vertices
+//! opposite each interior edge, and a limit on each vertex's Laplacian (its discrete
+//! curvature) at 1.2 times its rest value.
 
 use crate::error::{Error, Result};
 use crate::mesh::edge_triangles;
@@ -71,8 +74,28 @@ pub struct RelaxModel {
     vertex_weight: f64,
     middle_weight: f64,
     matrix: ScalarMatrix,
+    bend: Option<Bend>,
     n: usize,
 }
+
+/// The curvature limit: the uniform Laplacian `L x_i = x_i − mean of its neighbours` of
+/// each vertex may not grow beyond [`BEND_SLACK`] times its length in the shape given to
+/// [`RelaxModel::new`]; `weight` is `BEND_WEIGHT · mean(w_e)`.
+#[derive(Debug, Clone)]
+struct Bend {
+    offsets: Vec<u32>,
+    nbrs: Vec<u32>,
+    rest: Vec<f64>,
+    weight: f64,
+}
+
+/// Weight of the curvature limit, relative to the mean spring weight. Measured on the 20
+/// shared cases (medians): without it the cusp share is 1.63%; weight 0.5 / 1 / 2 with slack
+/// 1.5 give 1.06 / 1.00 / 0.95%, weight 1 with slack 1.2 gives 0.90% with the stretch p99
+/// unchanged (0.183 → 0.185) and 12/20 cases still free of crossing edges.
+pub const BEND_WEIGHT: f64 = 1.0;
+/// How much a vertex's Laplacian may grow over its rest length before it is pulled back.
+pub const BEND_SLACK: f64 = 1.2;
 
 /// A symmetric sparse matrix `A` applied to `(n, 3)` arrays as `A ⊗ I₃` (the same
 /// coefficients for x, y and z): a third of the work of the drape's 3×3 blocks (measured on
@@ -172,9 +195,10 @@ pub struct RelaxReport {
 }
 
 impl RelaxModel {
-    /// Factor the system for `n` vertices, the edge `springs` (rest lengths `L_e`,
-    /// metres) and the `cross` springs (see [`cross_springs`]; may be empty).
-    pub fn new(n: usize, springs: &Springs, cross: &Springs) -> Result<Self> {
+    /// Build the system for `n` vertices, the edge `springs` (rest lengths `L_e`, metres),
+    /// the `cross` springs (see [`cross_springs`]; may be empty) and the curvature limit
+    /// taken on `shape` `(n, 3)` (the garment at rest; empty = no limit).
+    pub fn new(n: usize, springs: &Springs, cross: &Springs, shape: &[DVec3]) -> Result<Self> {
         let bad = |m: String| Error::InvalidMesh(m);
         if n == 0 || springs.edges.is_empty() {
             return Err(bad("strain relaxation needs a garment with edges".into()));
@@ -207,7 +231,35 @@ impl RelaxModel {
                 )));
             }
         }
-        let pairs: Vec<[u32; 2]> = springs.edges.iter().chain(&cross.edges).copied().collect();
+        let mut pairs: Vec<[u32; 2]> = springs.edges.iter().chain(&cross.edges).copied().collect();
+        let (offsets, nbrs) = symmetric_pattern(n, &springs.edges);
+        let bw = BEND_WEIGHT * mean;
+        let bend = (bw > 0.0 && shape.len() == n).then(|| {
+            let rest = (0..n)
+                .map(|i| {
+                    let nb = &nbrs[offsets[i] as usize..offsets[i + 1] as usize];
+                    let m = nb.iter().map(|&j| shape[j as usize]).sum::<DVec3>()
+                        / nb.len().max(1) as f64;
+                    (shape[i] - m).length()
+                })
+                .collect();
+            Bend {
+                offsets: offsets.clone(),
+                nbrs: nbrs.clone(),
+                rest,
+                weight: bw,
+            }
+        });
+        if bend.is_some() {
+            for i in 0..n {
+                let nb = &nbrs[offsets[i] as usize..offsets[i + 1] as usize];
+                for (a, &j) in nb.iter().enumerate() {
+                    for &k in &nb[a + 1..] {
+                        pairs.push([j.min(k), j.max(k)]);
+                    }
+                }
+            }
+        }
         let mut matrix = ScalarMatrix::with_pattern(n, &pairs);
         let mut add = |i: u32, j: u32, v: f64| matrix.add(i, j, v);
         for i in 0..n as u32 {
@@ -225,6 +277,24 @@ impl RelaxModel {
             add(e[1], e[1], w);
             add(e[0], e[1], -w);
         }
+        if let Some(bd) = &bend {
+            for i in 0..n {
+                let nb = &bd.nbrs[bd.offsets[i] as usize..bd.offsets[i + 1] as usize];
+                if nb.is_empty() {
+                    continue;
+                }
+                let d = nb.len() as f64;
+                let w = bd.weight;
+                add(i as u32, i as u32, w);
+                for (a, &j) in nb.iter().enumerate() {
+                    add(i as u32, j, -w / d);
+                    add(j, j, w / (d * d));
+                    for &k in &nb[a + 1..] {
+                        add(j, k, w / (d * d));
+                    }
+                }
+            }
+        }
         Ok(Self {
             edges: springs.edges.clone(),
             rest: springs.rest.clone(),
@@ -234,6 +304,7 @@ impl RelaxModel {
             vertex_weight,
             middle_weight,
             matrix,
+            bend,
             n,
         })
     }
@@ -304,6 +375,29 @@ impl RelaxModel {
                 b[i] += target * w;
                 b[j] -= target * w;
             }
+            if let Some(bd) = &self.bend {
+                let slack = BEND_SLACK;
+                for i in 0..n {
+                    let nb = &bd.nbrs[bd.offsets[i] as usize..bd.offsets[i + 1] as usize];
+                    if nb.is_empty() {
+                        continue;
+                    }
+                    let d = nb.len() as f64;
+                    let m = nb.iter().map(|&j| x[j as usize]).sum::<DVec3>() / d;
+                    let lx = x[i] - m;
+                    let cap = bd.rest[i] * slack;
+                    let l = lx.length();
+                    let c = if l > cap && l > 0.0 {
+                        lx * (cap / l)
+                    } else {
+                        lx
+                    };
+                    b[i] += c * bd.weight;
+                    for &j in nb {
+                        b[j as usize] -= c * (bd.weight / d);
+                    }
+                }
+            }
             // tol 0: always CG_ITERATIONS (see there).
             let cg = pcg(&self.matrix, &b, x, &free, CG_ITERATIONS, 0.0);
             report.iterations += 1;
@@ -345,7 +439,7 @@ mod tests {
     #[test]
     fn a_strip_within_its_band_is_a_fixed_point() {
         let (x0, springs) = strip(10, 1.0);
-        let model = RelaxModel::new(x0.len(), &springs, &none()).unwrap();
+        let model = RelaxModel::new(x0.len(), &springs, &none(), &[]).unwrap();
         let mut x = x0.clone();
         model.relax(&mut x, &[], &[], &[], (0.7, 1.01), 20);
         for (a, b) in x.iter().zip(&x0) {
@@ -366,7 +460,7 @@ mod tests {
         for k in [0, 1, n - 2, n - 1] {
             pinned[k] = true;
         }
-        let model = RelaxModel::new(n, &springs, &none()).unwrap();
+        let model = RelaxModel::new(n, &springs, &none(), &[]).unwrap();
         model.relax(&mut x, &[], &[], &pinned, (0.7, 1.01), 400);
         let along: Vec<f64> = (0..10).map(|i| x[2 * i + 2].x - x[2 * i].x).collect();
         let mean = along.iter().sum::<f64>() / along.len() as f64;
@@ -385,11 +479,62 @@ mod tests {
             offset: 0.0,
         };
         let planes = vec![Some(plane); x.len()];
-        let model = RelaxModel::new(x.len(), &springs, &none()).unwrap();
+        let model = RelaxModel::new(x.len(), &springs, &none(), &[]).unwrap();
         model.relax(&mut x, &planes, &[], &[], (0.7, 1.01), 200);
         for p in &x {
             assert!(p.z > 0.5 - 1e-3, "{p}");
         }
+    }
+
+    /// A flat `k × k` grid of unit squares split by one diagonal: positions and edges.
+    fn grid(k: usize) -> (Vec<DVec3>, Springs) {
+        let id = |i: usize, j: usize| (i * k + j) as u32;
+        let x: Vec<DVec3> = (0..k * k)
+            .map(|v| DVec3::new((v / k) as f64, (v % k) as f64, 0.0))
+            .collect();
+        let mut edges = Vec::new();
+        for i in 0..k {
+            for j in 0..k {
+                if i + 1 < k {
+                    edges.push([id(i, j), id(i + 1, j)]);
+                }
+                if j + 1 < k {
+                    edges.push([id(i, j), id(i, j + 1)]);
+                }
+                if i + 1 < k && j + 1 < k {
+                    edges.push([id(i, j), id(i + 1, j + 1)]);
+                }
+            }
+        }
+        let rest = edges
+            .iter()
+            .map(|e| (x[e[1] as usize] - x[e[0] as usize]).length())
+            .collect();
+        (x, Springs { edges, rest })
+    }
+
+    #[test]
+    fn the_curvature_limit_flattens_a_spike() {
+        // An interior vertex of a flat grid pulled out of the plane, the border pinned:
+        // springs alone leave most of the spike (its edges fit their band), the limit on
+        // the vertex's Laplacian (0 at rest) takes it down.
+        let k = 5;
+        let (flat, springs) = grid(k);
+        let centre = 2 * k + 2;
+        let height = |shape: &[DVec3]| {
+            let model = RelaxModel::new(flat.len(), &springs, &none(), shape).unwrap();
+            let mut x = flat.clone();
+            x[centre].z += 0.3;
+            let pinned: Vec<bool> = (0..k * k)
+                .map(|v| v / k == 0 || v / k == k - 1 || v % k == 0 || v % k == k - 1)
+                .collect();
+            model.relax(&mut x, &[], &[], &pinned, (0.7, 1.1), 200);
+            x[centre].z
+        };
+        let without = height(&[]);
+        let with = height(&flat);
+        assert!(without > 0.15, "without {without}");
+        assert!(with < 0.5 * without, "with {with}, without {without}");
     }
 
     #[test]
@@ -398,6 +543,6 @@ mod tests {
             edges: vec![[0, 5]],
             rest: vec![1.0],
         };
-        assert!(RelaxModel::new(3, &springs, &none()).is_err());
+        assert!(RelaxModel::new(3, &springs, &none(), &[]).is_err());
     }
 }
