@@ -223,9 +223,10 @@ class Binding:
         After the first frame the iteration budget is reduced (``sequence_rounds``,
         ``sequence_adjust_passes``, ``sequence_drape_steps``, ``sequence_relax_iterations``
         override it; defaults 1 round, 40 passes, 1 drape step, 15 relaxation iterations
-        (none if the binding dresses without), measured in ``bench/SEQUENCE.md``: 15 instead
-        of 40 make warm frames 2× faster than cold ones in 7 of 8 shared sequences, not 0,
-        at the same temporal measure) and velocities carry
+        (none if the binding dresses without), measured in ``bench/SEQUENCE.md``: with 15
+        warm frames are 2× faster than cold ones in 7–8 of the 8 shared sequences (runs
+        differ), with 40 in none; 25 bring the last sequence's temporal measure under 5 mm
+        but only 4 of 8 at 2×) and velocities carry
         over so the drape is continuous (``sequence_velocity_scale`` scales them, default
         0.5; ``sequence_correction_scale`` scales the previous frame's correction carried
         over the conformed pose, default 0.9 — both chosen on the temporal measure in

@@ -6,7 +6,7 @@ use crate::collider::Colliders;
 use crate::error::{Error, Result};
 use crate::mesh::edge_triangles;
 use crate::pcg::{pcg, BlockMatrix};
-use crate::position_adjust::{position_adjust_in, AdjustOptions, Plane, Springs};
+use crate::position_adjust::{collision_planes, position_adjust_in, AdjustOptions, Springs};
 use crate::surface::Surface;
 use glam::{DMat3, DVec3};
 
@@ -485,17 +485,7 @@ fn respond(
     let mut contacts = 0;
     // Strain control within the body's collision planes, then the exact collision response.
     let near = col.hits(&p, hints, clearance);
-    let planes: Vec<Option<Plane>> = near
-        .iter()
-        .zip(pinned)
-        .map(|(h, &pin)| {
-            (!pin && h.distance < 0.03).then_some(Plane {
-                point: h.hit.point,
-                normal: h.normal,
-                offset: clearance,
-            })
-        })
-        .collect();
+    let planes = collision_planes(&near, pinned, clearance);
     position_adjust_in(&mut p, &model.edges, &weight, &pa, &planes);
     // The planes bound every predicted vertex after adjustment; the vertices resting on
     // theirs are the contacts (the dress round after the drape restores exactness).

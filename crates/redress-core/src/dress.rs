@@ -6,14 +6,16 @@ use crate::collider::Colliders;
 use crate::conform::{conform, pin_point, RotationRule};
 use crate::drape::{drape_in, DrapeModel, DrapeOptions, DrapeReport};
 use crate::error::{Error, Result};
-use crate::position_adjust::{position_adjust_in, AdjustOptions, Plane};
+use crate::position_adjust::{
+    collision_planes, plane_within_reach, position_adjust_in, AdjustOptions, Plane,
+};
 use crate::recover::{
     recover_edge_list, recover_edges, recover_layer_edge_list, recover_layer_edges,
     recover_vertices_from, recover_vertices_in,
 };
 use crate::strain_relax::{cross_springs, RelaxModel, RelaxReport};
 use crate::stretch::{percentile, stretch};
-use crate::surface::{SignedHit, Surface};
+use crate::surface::Surface;
 use crate::untangle::{anchor_normals, untangle};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -126,7 +128,7 @@ pub struct DressState {
     pub hints: Vec<u32>,
     /// The drape model (springs, masses), built on first use.
     pub drape: Option<DrapeModel>,
-    /// The factored strain-relaxation system, built on first use.
+    /// The strain-relaxation system, built on first use.
     pub relax: Option<RelaxModel>,
 }
 
@@ -449,22 +451,20 @@ fn relax_in_planes(
                 // Too far from the body for the middle to reach it: the half-space halfway
                 // between the two ends' will do.
                 let normal = (hi.normal + hj.normal).try_normalize()?;
-                return (hi.distance.min(hj.distance) < COLLISION_REACH).then_some(Plane {
-                    point: 0.5 * (hi.hit.point + hj.hit.point),
+                let point = 0.5 * (hi.hit.point + hj.hit.point);
+                return plane_within_reach(
+                    hi.distance.min(hj.distance),
+                    point,
                     normal,
-                    offset: opt.clearance,
-                });
+                    opt.clearance,
+                );
             }
             let h = col.closest(
                 0.5 * (x[i] + x[j]),
                 &hints[i * s..(i + 1) * s],
                 opt.clearance,
             );
-            (h.distance < COLLISION_REACH).then_some(Plane {
-                point: h.hit.point,
-                normal: h.normal,
-                offset: opt.clearance,
-            })
+            plane_within_reach(h.distance, h.hit.point, h.normal, opt.clearance)
         })
         .collect();
     let band = (1.0 - opt.compression, 1.0 + opt.threshold);
@@ -501,24 +501,6 @@ fn sweep_crossing_edges(
         todo = again.into_iter().map(|k| todo[k]).collect();
     }
     total
-}
-
-/// How far from the body (metres) a vertex gets a collision half-space.
-const COLLISION_REACH: f64 = 0.03;
-
-/// Half-spaces from the closest points (body, or the layer that decides) for every free
-/// vertex near them.
-fn collision_planes(hits: &[SignedHit], pinned: &[bool], clearance: f64) -> Vec<Option<Plane>> {
-    hits.iter()
-        .zip(pinned)
-        .map(|(h, &p)| {
-            (!p && h.distance < COLLISION_REACH).then_some(Plane {
-                point: h.hit.point,
-                normal: h.normal,
-                offset: clearance,
-            })
-        })
-        .collect()
 }
 
 /// The adjustment/recovery rounds of one dress call.

@@ -6,6 +6,7 @@
 //! until no spring is beyond the band by more than `tolerance` or `max_passes` is reached.
 //! Pinned vertices (weight 0) do not move; their neighbours take the whole correction.
 
+use crate::surface::SignedHit;
 use glam::DVec3;
 
 /// Passes within which the worst violation must reach a new low (by [`STALL_RATIO`]).
@@ -77,6 +78,38 @@ pub struct Plane {
     pub normal: DVec3,
     /// Distance to keep, metres.
     pub offset: f64,
+}
+
+/// How far from the body (metres) a vertex gets a collision half-space.
+pub const COLLISION_REACH: f64 = 0.03;
+
+/// Half-spaces `(n,)` from the closest points `hits` (body, or the layer that decides) for
+/// every free vertex within [`COLLISION_REACH`] of them.
+pub fn collision_planes(hits: &[SignedHit], pinned: &[bool], clearance: f64) -> Vec<Option<Plane>> {
+    hits.iter()
+        .zip(pinned)
+        .map(|(h, &p)| {
+            if p {
+                return None;
+            }
+            plane_within_reach(h.distance, h.hit.point, h.normal, clearance)
+        })
+        .collect()
+}
+
+/// The half-space `(y − point) · normal ≥ clearance`, for a point `distance` from the body
+/// that is within [`COLLISION_REACH`] of it.
+pub fn plane_within_reach(
+    distance: f64,
+    point: DVec3,
+    normal: DVec3,
+    clearance: f64,
+) -> Option<Plane> {
+    (distance < COLLISION_REACH).then_some(Plane {
+        point,
+        normal,
+        offset: clearance,
+    })
 }
 
 /// Adjust `x` `(n, 3)` in place. `weight` `(n,)` is each vertex's share of a correction
