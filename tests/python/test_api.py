@@ -84,15 +84,19 @@ def test_dressing_the_rest_pose_changes_little(bindings) -> None:
 def test_drape_lowers_stretch_and_keeps_outside(bindings) -> None:
     # The issue asks the drape to halve the cusp measure; it does not yet (closing note):
     # this pins what it does do — less stretch, no new penetration, cusps not much worse.
+    # The drape's own effect, the relaxation off (after it, the relaxation sets the stretch:
+    # with both on, the drape's gain is within the spread of the figures).
     posed, mask = _posed("female", "run01")
     b = bindings["female_sportsuit01"]
-    plain = figures(b.dress(posed, drape_steps=0), mask)
-    draped_result = b.dress(posed)
+    plain = figures(b.dress(posed, drape_steps=0, relax_iterations=0), mask)
+    draped_result = b.dress(posed, relax_iterations=0)
     draped = figures(draped_result, mask)
     assert draped["stretch_p99"] < plain["stretch_p99"]
     assert draped["cusp_share"] <= 1.5 * plain["cusp_share"] + 0.002
     assert draped["inside"] == 0
     assert len(draped_result.report["cg_iterations"]) == 5
+    full = figures(b.dress(posed), mask)
+    assert full["stretch_p99"] < draped["stretch_p99"] and full["inside"] == 0
 
 
 def test_drape_and_position_adjust_are_usable_alone(bindings) -> None:

@@ -11,11 +11,11 @@ use crate::position_adjust::{
 };
 use crate::recover::{
     recover_edge_list, recover_edges, recover_layer_edge_list, recover_layer_edges,
-    recover_vertices_from, recover_vertices_in,
+    recover_vertices_from,
 };
 use crate::strain_relax::{cross_springs, RelaxModel, RelaxReport};
 use crate::stretch::{percentile, stretch};
-use crate::surface::Surface;
+use crate::surface::{SignedHit, Surface};
 use crate::untangle::{anchor_normals, untangle};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -280,11 +280,20 @@ impl Binding {
             pin: &pin,
             normals: normals.as_deref(),
         };
-        ctx.run(
+        let relaxed = opt.relax_iterations > 0 && self.layers.is_empty();
+        // With the relaxation to come, the closing edge pushes wait for it: they are done
+        // again after it anyway (measured on the 20 shared cases: 7 instead of 8 left with
+        // a crossing edge, 3% less time). Skipping the last vertex recovery too is faster
+        // still but left 11 with crossing edges: the drape then starts from inside. Over
+        // layers (no relaxation) the pushes stay: without them more outer edges cross
+        // the inner layer (0.60% → 0.82% on female_casualsuit01 × run01).
+        let close_now = !relaxed;
+        let mut hits = ctx.run(
             &mut x,
             hints,
             &mut pinned,
             opt.rounds,
+            close_now,
             &mut report,
             &mut t_pa,
             &mut t_rec,
@@ -322,7 +331,6 @@ impl Binding {
         // iterations, an outer garment shrinking back to size slips through the folds of
         // the one under it (measured: 5.4% of outer edges crossing the inner layer on
         // female_casualsuit01 over female_sportsuit01 × fight02, against 0.2% without).
-        let relaxed = opt.relax_iterations > 0 && self.layers.is_empty();
         let finish_rounds = if relaxed {
             if state.relax.is_none() {
                 let cross = cross_springs(&self.bound, &self.faces, &self.working.edges);
@@ -343,18 +351,21 @@ impl Binding {
         if opt.drape.steps > 0 || relaxed {
             // The drape and the relaxation keep vertices out only approximately; the
             // closing pass keeps vertices and edges out exactly.
-            ctx.run(
+            hits = ctx.run(
                 &mut x,
                 hints,
                 &mut pinned,
                 finish_rounds,
+                true,
                 &mut report,
                 &mut t_pa,
                 &mut t_rec,
             );
         }
-
-        let hits = col.hits(&x, hints, 0.0);
+        if col.count() > 1 {
+            // Over layers the report's hits decide with no clearance.
+            hits = col.hits(&x, hints, 0.0);
+        }
         report.pinched = pinned.iter().filter(|&&p| p).count();
         report.inside = hits
             .iter()
@@ -515,7 +526,9 @@ struct Rounds<'a> {
 
 impl Rounds<'_> {
     /// Up to `rounds` rounds of (adjustment within collision planes, vertex recovery, edge
-    /// recovery), then a last vertex recovery that guarantees every free vertex is outside.
+    /// recovery), then (with `close`) more pushes of the edges still crossing, then a last
+    /// vertex recovery that guarantees every free vertex is outside.
+    /// Returns the deciding hits of the final `x` (see [`Colliders::hits`]).
     #[allow(clippy::too_many_arguments)]
     fn run(
         &self,
@@ -523,10 +536,11 @@ impl Rounds<'_> {
         hints: &mut [u32],
         pinned: &mut [bool],
         rounds: usize,
+        close: bool,
         report: &mut DressReport,
         t_pa: &mut f64,
         t_rec: &mut f64,
-    ) {
+    ) -> Vec<SignedHit> {
         let (col, opt, springs) = (self.col, self.opt, &self.binding.working);
         let s = col.count();
         // One closest-point sweep a round: the hits found by recovery give the next
@@ -577,11 +591,23 @@ impl Rounds<'_> {
             }
         }
         let t = Instant::now();
-        if opt.edge_recovery {
+        if opt.edge_recovery && close {
             // The edges still crossing after the rounds get a few more pushes of their own,
-            // without adjustment pulling them back.
-            let d: Vec<f64> = vec![0.0; x.len()];
+            // without adjustment pulling them back. Without a round the hits are still
+            // those of `x` and rule out the edges too far from the body to cross it; after
+            // a round's edge pushes they are stale, so every edge is tested.
+            let mut d: Vec<f64> = vec![0.0; x.len()];
+            if rounds == 0 {
+                d.iter_mut()
+                    .zip(&hits)
+                    .for_each(|(d, h)| *d = h.distance.abs());
+            }
+            let mut first = true;
             report.recovered_edges += sweep_crossing_edges(x, &springs.edges, |x, list| {
+                if !std::mem::take(&mut first) {
+                    // Pushed edges are tested again whatever their distances.
+                    d.iter_mut().for_each(|d| *d = 0.0);
+                }
                 recover_edge_list(col.body, x, list, &d, pinned, opt.clearance)
             });
             if col.count() > 1 {
@@ -592,9 +618,20 @@ impl Rounds<'_> {
                 });
             }
         }
-        let c = recover_vertices_in(col, x, hints, pinned, opt.clearance, self.pin);
+        let before = x.to_vec();
+        let found = col.hits(x, hints, opt.clearance);
+        let (c, mut hits) =
+            recover_vertices_from(col, x, hints, pinned, opt.clearance, self.pin, found);
+        // The moved vertices' hits are only bounds: search again for the exact ones.
+        let hints: &[u32] = hints;
+        hits.par_iter_mut().enumerate().for_each(|(i, h)| {
+            if x[i] != before[i] {
+                *h = col.closest(x[i], &hints[i * s..(i + 1) * s], opt.clearance);
+            }
+        });
         report.recovered_vertices += c.vertices;
         *t_rec += ms(t);
+        hits
     }
 }
 

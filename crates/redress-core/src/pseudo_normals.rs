@@ -14,8 +14,8 @@ pub struct PseudoNormals {
     pub face: Vec<DVec3>,
     /// Per vertex `(n,)`, incident face normals weighted by their corner angle.
     pub vertex: Vec<DVec3>,
-    /// Per triangle and edge `k` (corner `k` to `k + 1`): mean of the two face normals.
-    pub edge: Vec<[DVec3; 3]>,
+    /// Per triangle `(m, 3)`: corner angles, radians (scratch of [`PseudoNormals::update`]).
+    corner: Vec<[f64; 3]>,
 }
 
 /// For each triangle edge `k`, the triangle on the other side (`u32::MAX` on a border).
@@ -41,34 +41,55 @@ pub fn edge_neighbours(faces: &[[u32; 3]]) -> Vec<[u32; 3]> {
 }
 
 impl PseudoNormals {
+    /// The pseudo-normal of edge `k` (corner `k` to `k + 1`) of triangle `t`: the mean of
+    /// the two face normals, `t`'s own on a border; `neighbours` from [`edge_neighbours`].
+    /// Computed on demand: only queries that end on an edge need it, far fewer than the
+    /// body's edges.
+    #[inline]
+    pub fn edge(&self, t: usize, k: usize, neighbours: &[[u32; 3]]) -> DVec3 {
+        match neighbours[t][k] {
+            u32::MAX => self.face[t],
+            o => (self.face[t] + self.face[o as usize]).normalize_or_zero(),
+        }
+    }
+
     /// Compute all normals of `mesh`; `neighbours` from [`edge_neighbours`].
-    pub fn new(mesh: &TriMesh, neighbours: &[[u32; 3]]) -> Self {
+    pub fn new(mesh: &TriMesh) -> Self {
         let mut s = Self::default();
-        s.update(mesh, neighbours);
+        s.update(mesh);
         s
     }
 
-    /// Recompute in place for new positions.
-    pub fn update(&mut self, mesh: &TriMesh, neighbours: &[[u32; 3]]) {
+    /// Recompute in place for new positions (no allocation after the first call: this
+    /// runs once per pose on the whole body).
+    pub fn update(&mut self, mesh: &TriMesh) {
+        let m = mesh.faces.len();
+        self.face.resize(m, DVec3::ZERO);
+        self.corner.resize(m, [0.0; 3]);
         // Per face: unit normal and the three corner angles (the costly part: in parallel).
-        let per_face: Vec<(DVec3, [f64; 3])> = (0..mesh.faces.len())
-            .into_par_iter()
-            .map(|t| {
+        self.face
+            .par_iter_mut()
+            .zip(self.corner.par_iter_mut())
+            .enumerate()
+            .for_each(|(t, (n, w))| {
                 let p = mesh.corners(t);
-                let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
-                let angle = |k: usize| {
-                    let e1 = (p[(k + 1) % 3] - p[k]).normalize_or_zero();
-                    let e2 = (p[(k + 2) % 3] - p[k]).normalize_or_zero();
-                    e1.dot(e2).clamp(-1.0, 1.0).acos()
-                };
-                (n, [angle(0), angle(1), angle(2)])
-            })
-            .collect();
-        self.face.clear();
-        self.face.extend(per_face.iter().map(|f| f.0));
+                let e = [p[1] - p[0], p[2] - p[1], p[0] - p[2]];
+                *n = e[0].cross(-e[2]).normalize_or_zero();
+                let len = e.map(|v| v.length());
+                for k in 0..3 {
+                    // Corner k lies between edge k (outgoing) and edge k + 2 (incoming).
+                    let (a, b) = (e[k], -e[(k + 2) % 3]);
+                    let l = len[k] * len[(k + 2) % 3];
+                    w[k] = if l > 0.0 {
+                        (a.dot(b) / l).clamp(-1.0, 1.0).acos()
+                    } else {
+                        0.0
+                    };
+                }
+            });
         self.vertex.clear();
         self.vertex.resize(mesh.positions.len(), DVec3::ZERO);
-        for (f, (n, w)) in mesh.faces.iter().zip(&per_face) {
+        for (f, (n, w)) in mesh.faces.iter().zip(self.face.iter().zip(&self.corner)) {
             for k in 0..3 {
                 self.vertex[f[k] as usize] += *n * w[k];
             }
@@ -76,19 +97,5 @@ impl PseudoNormals {
         for v in &mut self.vertex {
             *v = v.normalize_or_zero();
         }
-        let face = &self.face;
-        self.edge = (0..mesh.faces.len())
-            .into_par_iter()
-            .map(|t| {
-                let mut e = [face[t]; 3];
-                for k in 0..3 {
-                    let o = neighbours[t][k];
-                    if o != u32::MAX {
-                        e[k] = (face[t] + face[o as usize]).normalize_or_zero();
-                    }
-                }
-                e
-            })
-            .collect();
     }
 }

@@ -39,7 +39,7 @@ impl Surface {
     pub fn new(mesh: TriMesh) -> Self {
         let neighbours = edge_neighbours(&mesh.faces);
         let bvh = Bvh::build(&mesh);
-        let normals = PseudoNormals::new(&mesh, &neighbours);
+        let normals = PseudoNormals::new(&mesh);
         let mut border = vec![false; mesh.positions.len()];
         for (f, o) in mesh.faces.iter().zip(&neighbours) {
             for k in 0..3 {
@@ -70,7 +70,7 @@ impl Surface {
         validate_positions(positions, what)?;
         self.mesh.positions.copy_from_slice(positions);
         self.bvh.refit(&self.mesh);
-        self.normals.update(&self.mesh, &self.neighbours);
+        self.normals.update(&self.mesh);
         Ok(())
     }
 
@@ -81,7 +81,7 @@ impl Surface {
         let t = hit.tri as usize;
         let normal = match hit.feature {
             Feature::Face => self.normals.face[t],
-            Feature::Edge(k) => self.normals.edge[t][k as usize],
+            Feature::Edge(k) => self.normals.edge(t, k as usize, &self.neighbours),
             Feature::Vertex(k) => self.normals.vertex[self.mesh.faces[t][k as usize] as usize],
         };
         let d = hit.sq_dist.sqrt();
