@@ -617,6 +617,15 @@ impl Rounds<'_> {
         let found = col.hits(x, hints, opt.clearance);
         let (c, mut hits) =
             recover_vertices_from(col, x, hints, pinned, opt.clearance, self.pin, found);
+        report.recovered_vertices += c.vertices;
+        if s > 1 {
+            if opt.edge_recovery && close && c.vertices > 0 {
+                report.recovered_vertices += self.layers_last(x, hints, pinned, report);
+            }
+            *t_rec += ms(t);
+            // Over layers the caller searches again (its report decides with no clearance).
+            return hits;
+        }
         // The moved vertices' hits are only bounds: search again for the exact ones.
         let hints: &[u32] = hints;
         hits.par_iter_mut().enumerate().for_each(|(i, h)| {
@@ -624,9 +633,45 @@ impl Rounds<'_> {
                 *h = col.closest(x[i], &hints[i * s..(i + 1) * s], opt.clearance);
             }
         });
-        report.recovered_vertices += c.vertices;
         *t_rec += ms(t);
         hits
+    }
+
+    /// Over layers, after the last vertex recovery: its pushes out of a layer can drag
+    /// the edges at the moved vertices back through it, so the layer-crossing edges get
+    /// their pushes once more, and then only the body is kept out exactly (a push out of
+    /// a layer here would start again). Measured on the shared layered pairs × 5 poses:
+    /// outer edges crossing the inner layer outside self-contact, mean 0.74% → 0.37%
+    /// (female) and 0.16% → 0.09% (male). Returns the vertices moved.
+    fn layers_last(
+        &self,
+        x: &mut [DVec3],
+        hints: &mut [u32],
+        pinned: &mut [bool],
+        report: &mut DressReport,
+    ) -> usize {
+        let (col, opt, springs) = (self.col, self.opt, &self.binding.working);
+        let s = col.count();
+        report.recovered_edges += sweep_crossing_edges(x, &springs.edges, |x, list| {
+            let all = col.all_hits(x, hints);
+            recover_layer_edge_list(col, x, list, &all, pinned, opt.clearance)
+        });
+        let body = Colliders::body(col.body);
+        let mut body_hints: Vec<u32> = hints.iter().step_by(s).copied().collect();
+        let found = body.hits(x, &mut body_hints, opt.clearance);
+        let (c, _) = recover_vertices_from(
+            body,
+            x,
+            &mut body_hints,
+            pinned,
+            opt.clearance,
+            self.pin,
+            found,
+        );
+        for (h, b) in hints.iter_mut().step_by(s).zip(body_hints) {
+            *h = b;
+        }
+        c.vertices
     }
 }
 
