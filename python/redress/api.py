@@ -222,11 +222,11 @@ class Binding:
         ``frames`` is a ``(f, nb, 3)`` array or any iterable of ``(nb, 3)`` positions.
         After the first frame the iteration budget is reduced (``sequence_rounds``,
         ``sequence_adjust_passes``, ``sequence_drape_steps``, ``sequence_relax_iterations``
-        override it; defaults 1 round, 40 passes, 1 drape step, 15 relaxation iterations
-        (none if the binding dresses without), measured in ``bench/SEQUENCE.md``: with 15
-        warm frames are 2× faster than cold ones in 7–8 of the 8 shared sequences (runs
-        differ), with 40 in none; 25 bring the last sequence's temporal measure under 5 mm
-        but only 4 of 8 at 2×) and velocities carry
+        override it; defaults 1 round, 20 passes, 1 drape step, 25 relaxation iterations
+        (none if the binding dresses without), measured in ``bench/SEQUENCE.md``: with 25
+        iterations every shared sequence stays under 5 mm on the temporal measure (with 15
+        one did not: 5.2–5.4 mm), and 20 adjustment passes instead of 40 pay for them, warm
+        frames staying about 2× faster than cold ones) and velocities carry
         over so the drape is continuous (``sequence_velocity_scale`` scales them, default
         0.5; ``sequence_correction_scale`` scales the previous frame's correction carried
         over the conformed pose, default 0.9 — both chosen on the temporal measure in
@@ -236,7 +236,7 @@ class Binding:
         later = dict(options)
         later["rounds"] = options.pop("sequence_rounds", later.pop("sequence_rounds", 1))
         later["adjust_passes"] = options.pop(
-            "sequence_adjust_passes", later.pop("sequence_adjust_passes", 40)
+            "sequence_adjust_passes", later.pop("sequence_adjust_passes", 20)
         )
         later["drape_steps"] = options.pop(
             "sequence_drape_steps", later.pop("sequence_drape_steps", 1)
@@ -244,7 +244,7 @@ class Binding:
         relax = options.pop("sequence_relax_iterations", later.pop("sequence_relax_iterations", None))
         if relax is None:
             full = options.get("relax_iterations", self.options.get("relax_iterations", 40))
-            relax = min(15, int(full))
+            relax = min(25, int(full))
         later["relax_iterations"] = relax
         vscale = float(options.pop("sequence_velocity_scale", later.pop("sequence_velocity_scale", 0.5)))
         cscale = float(options.pop("sequence_correction_scale",
