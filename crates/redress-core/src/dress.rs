@@ -204,6 +204,7 @@ impl Binding {
             )));
         }
         state.body.set_positions(posed, "posed body")?;
+        check_collapsed(&state.body, "posed body")?;
         for (k, (l, p)) in state.layers.iter_mut().zip(layers).enumerate() {
             l.set_positions(p, &format!("posed layer {k}"))?;
         }
@@ -677,6 +678,22 @@ impl Rounds<'_> {
 
 fn ms(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
+}
+
+/// Share of zero-area triangles beyond which a posed surface is refused: skinning folds a
+/// few triangles flat at extreme joint angles, but a pose with many is broken input (a
+/// collapsed or wrongly scaled pose) on which the signed distance means nothing.
+const MAX_COLLAPSED_SHARE: f64 = 0.01;
+
+fn check_collapsed(s: &Surface, what: &str) -> Result<()> {
+    let m = s.normals.face.len();
+    let flat = s.normals.face.iter().filter(|n| **n == DVec3::ZERO).count();
+    if m > 0 && flat as f64 > MAX_COLLAPSED_SHARE * m as f64 {
+        return Err(Error::InvalidMesh(format!(
+            "{what} has {flat} of {m} triangles with zero area: a collapsed pose?"
+        )));
+    }
+    Ok(())
 }
 
 fn check_options(o: &DressOptions) -> Result<()> {
