@@ -8,6 +8,7 @@ MakeHuman data is +Y up, facing +Z). Arrays of points are ``(n, 3) float64``; fa
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import Any, Union
@@ -121,6 +122,14 @@ class DressResult:
         return fit_maps(self)
 
 
+def _open_edge_count(faces: np.ndarray) -> int:
+    """Edges of ``faces (m, 3)`` used by exactly one triangle (0 for a closed mesh)."""
+    f = np.asarray(faces, dtype=np.int64)
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(e, axis=0, return_counts=True)
+    return int((counts == 1).sum())
+
+
 class Binding:
     """A garment bound to a rest body: built once, dressed onto any pose of that body.
 
@@ -139,6 +148,12 @@ class Binding:
         self.garment = garment
         self.body_rest = body_rest
         self.options = dict(options)
+        open_edges = _open_edge_count(body_rest.faces)
+        if open_edges:
+            warnings.warn(
+                f"the rest body is not closed ({open_edges} edges with one triangle): "
+                "inside/outside near its holes is unreliable", stacklevel=3,
+            )
         self._core = _call(
             _core.Binding, garment.vertices, garment.faces, body_rest.vertices,
             body_rest.faces, options, layers,

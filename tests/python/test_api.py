@@ -147,6 +147,9 @@ def test_bad_input_raises_typed_errors(tmp_path, bindings) -> None:
         bindings["female_sportsuit01"].dress(body, no_such_option=1)
     with pytest.raises(redress.InvalidOptionError):
         bindings["female_sportsuit01"].dress(body, clearance=-1.0)
+    # A body with holes still binds, with a warning that names the open edges.
+    with pytest.warns(UserWarning, match="not closed"):
+        redress.bind(g, (body.vertices, body.faces[:-10]))
     # A collapsed pose (every triangle flat) is refused, not dressed for seconds.
     with pytest.raises(redress.InvalidMeshError, match="zero area"):
         bindings["female_sportsuit01"].dress(np.zeros_like(body.vertices))
