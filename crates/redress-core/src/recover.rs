@@ -227,8 +227,11 @@ pub fn recover_edge_list(
 }
 
 /// Edges that cross a layer of `col`. An edge with its ends on both sides (an odd number
-/// of crossings) has the end behind the layer put in front of it, `clearance` along the
-/// crossed triangle's normal; an edge with both ends in front that passes through a fold
+/// of crossings) has the end behind the layer pushed along the crossed triangle's normal to
+/// `clearance` in front of its plane (moving it to the crossing point instead shortened
+/// the edge to nothing and stretched its neighbours: measured on the shared layered pairs
+/// × 5 poses, the outer layer's stretch p99 0.44–1.19 → 0.29–0.89, its crossing edges
+/// 0.37% → 0.32% (female) and 0.09% → 0.09% (male) on average); an edge with both ends in front that passes through a fold
 /// is pushed out like a body crossing. `hits` `(n, S)` are the vertices' hits on every
 /// surface (from [`Colliders::all_hits`], to skip edges that cannot cross).
 pub fn recover_layer_edges(
@@ -282,7 +285,7 @@ pub fn recover_layer_edge_list(
                     let c = a + d * t;
                     let (v, p) = if d.dot(n) > 0.0 { (i, a) } else { (j, b) };
                     if !pinned[v] {
-                        out[0] = Some((v as u32, c + n * clearance - p));
+                        out[0] = Some((v as u32, n * (clearance - (p - c).dot(n))));
                     }
                 } else {
                     let (lo, hi) = buf

@@ -49,3 +49,42 @@ fn recovery_empties_a_bent_tube_in_its_concave_side() {
     let pts = random_points(2, 800, -0.05, 0.2);
     check_recovery(tube, pts);
 }
+
+#[test]
+fn layer_push_moves_the_end_behind_along_the_normal() {
+    // Regression (layers issue): the end of an edge behind an inner layer used to jump to
+    // the crossing point, shortening the edge to nothing and stretching its neighbours.
+    // It is now pushed along the crossed triangle's normal only.
+    use redress_core::collider::Colliders;
+    use redress_core::recover::recover_layer_edge_list;
+    let body = Surface::new(sphere(DVec3::new(0.0, 0.0, -1.0), 0.5, 12, 16));
+    // A flat layer at z = 0 facing +z (counter-clockwise seen from above).
+    let layer = TriMesh::new(
+        vec![
+            DVec3::new(-1.0, -1.0, 0.0),
+            DVec3::new(1.0, -1.0, 0.0),
+            DVec3::new(1.0, 1.0, 0.0),
+            DVec3::new(-1.0, 1.0, 0.0),
+        ],
+        vec![[0, 1, 2], [0, 2, 3]],
+        "layer",
+    )
+    .unwrap();
+    let layers = vec![Surface::new(layer)];
+    let col = Colliders::new(&body, &layers);
+    let clearance = 0.002;
+    let (behind, front) = (DVec3::new(0.1, 0.2, -0.01), DVec3::new(0.12, 0.2, 0.01));
+    let mut x = vec![behind, front];
+    let mut hints = vec![0u32; 2 * col.count()];
+    let hits = col.all_hits(&x, &mut hints);
+    let pushed = recover_layer_edge_list(col, &mut x, &[[0, 1]], &hits, &[false; 2], clearance);
+    assert_eq!(pushed, vec![0]);
+    assert_eq!(x[1], front, "the end in front stays");
+    assert!((x[0].x - behind.x).abs() < 1e-15 && (x[0].y - behind.y).abs() < 1e-15);
+    assert!(
+        (x[0].z - clearance).abs() < 1e-12,
+        "in front by the clearance: {}",
+        x[0].z
+    );
+    assert!((x[1] - x[0]).length() > 0.015, "the edge keeps its length");
+}
