@@ -109,10 +109,10 @@ def test_shared_combinations_layer_figures(body: str, inner: str, outer: str) ->
     r_in, r_out = layers.dress(posed)
     assert r_in.report["layer"]["inside_body"] == 0
     assert r_out.report["layer"]["inside_body"] == 0
-    # Target <= 0.1% of outer edges; the solver reaches 0.00% (male) and 0.12% (female) on
+    # Target <= 0.1% of outer edges; the solver reaches 0.00% (male) and 0.11% (female) on
     # run01 today (note); the figure moves by a few tenths of a percent with any change.
     share = r_out.report["layer"]["crossing_inner_edges"] / len(r_out.binding.edges)
-    assert share <= 0.005
+    assert share <= 0.004
 
 
 def test_split_pieces_writes_the_mesh_order() -> None:

@@ -494,23 +494,40 @@ fn relax_in_planes(
 const EDGE_SWEEPS: usize = 4;
 
 /// Push the crossing edges of `edges`, then again the ones still crossing, up to
-/// [`EDGE_SWEEPS`] more times; `push(x, list)` pushes the crossing edges of `list` and
-/// returns their indices in it. Returns the pushes made.
+/// [`EDGE_SWEEPS`] more times; with `retest_moved`, every edge at a vertex that moved is
+/// tested again, not only the pushed ones (a push that takes an edge out of a layer can
+/// drag a neighbouring edge in: measured on the shared layered pairs × 5 poses, outer edges
+/// crossing the inner layer, mean 0.32% → 0.20% (female) and 0.09% → 0.06% (male); for the
+/// body the re-test left more crossings on the 20 single-garment cases, 33 → 36 edges).
+/// `push(x, list)` pushes the crossing edges of `list` and returns their indices in it.
+/// Returns the pushes made.
 fn sweep_crossing_edges(
     x: &mut [DVec3],
     edges: &[[u32; 2]],
+    retest_moved: bool,
     mut push: impl FnMut(&mut [DVec3], &[[u32; 2]]) -> Vec<usize>,
 ) -> usize {
+    let mut before = if retest_moved { x.to_vec() } else { Vec::new() };
     let mut todo = push(x, edges);
     let mut total = todo.len();
+    let mut list: Vec<[u32; 2]> = todo.iter().map(|&k| edges[k]).collect();
     for _ in 0..EDGE_SWEEPS {
         if todo.is_empty() {
             break;
         }
-        let list: Vec<[u32; 2]> = todo.iter().map(|&k| edges[k]).collect();
+        if retest_moved {
+            let moved: Vec<bool> = x.iter().zip(&before).map(|(a, b)| a != b).collect();
+            list = edges
+                .iter()
+                .filter(|e| moved[e[0] as usize] || moved[e[1] as usize])
+                .copied()
+                .collect();
+            before.copy_from_slice(x);
+        }
         let again = push(x, &list);
         total += again.len();
-        todo = again.into_iter().map(|k| todo[k]).collect();
+        list = again.iter().map(|&k| list[k]).collect();
+        todo = again;
     }
     total
 }
@@ -603,15 +620,16 @@ impl Rounds<'_> {
             // from the body costs about what it saves (58–92% of the shared garments'
             // edges are close enough to need the test anyway).
             let d: Vec<f64> = vec![0.0; x.len()];
-            report.recovered_edges += sweep_crossing_edges(x, &springs.edges, |x, list| {
+            report.recovered_edges += sweep_crossing_edges(x, &springs.edges, false, |x, list| {
                 recover_edge_list(col.body, x, list, &d, pinned, opt.clearance)
             });
             if col.count() > 1 {
                 // Likewise for the edges still crossing a layer below.
-                report.recovered_edges += sweep_crossing_edges(x, &springs.edges, |x, list| {
-                    let all = col.all_hits(x, hints);
-                    recover_layer_edge_list(col, x, list, &all, pinned, opt.clearance)
-                });
+                report.recovered_edges +=
+                    sweep_crossing_edges(x, &springs.edges, true, |x, list| {
+                        let all = col.all_hits(x, hints);
+                        recover_layer_edge_list(col, x, list, &all, pinned, opt.clearance)
+                    });
             }
         }
         let before = x.to_vec();
@@ -653,7 +671,7 @@ impl Rounds<'_> {
     ) -> usize {
         let (col, opt, springs) = (self.col, self.opt, &self.binding.working);
         let s = col.count();
-        report.recovered_edges += sweep_crossing_edges(x, &springs.edges, |x, list| {
+        report.recovered_edges += sweep_crossing_edges(x, &springs.edges, true, |x, list| {
             let all = col.all_hits(x, hints);
             recover_layer_edge_list(col, x, list, &all, pinned, opt.clearance)
         });
