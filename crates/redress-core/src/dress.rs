@@ -500,13 +500,13 @@ const EDGE_SWEEPS: usize = 4;
 /// crossing the inner layer, mean 0.32% → 0.20% (female) and 0.09% → 0.06% (male); for the
 /// body the re-test left more crossings on the 20 single-garment cases, 33 → 36 edges).
 /// `push(x, list)` pushes the crossing edges of `list` and returns their indices in it.
-/// Returns the pushes made.
+/// Returns the pushes made and the edges pushed last (those that may still cross).
 fn sweep_crossing_edges(
     x: &mut [DVec3],
     edges: &[[u32; 2]],
     retest_moved: bool,
     mut push: impl FnMut(&mut [DVec3], &[[u32; 2]]) -> Vec<usize>,
-) -> usize {
+) -> (usize, Vec<[u32; 2]>) {
     let mut before = if retest_moved { x.to_vec() } else { Vec::new() };
     let mut todo = push(x, edges);
     let mut total = todo.len();
@@ -529,7 +529,7 @@ fn sweep_crossing_edges(
         list = again.iter().map(|&k| list[k]).collect();
         todo = again;
     }
-    total
+    (total, list)
 }
 
 /// The adjustment/recovery rounds of one dress call.
@@ -613,6 +613,7 @@ impl Rounds<'_> {
             }
         }
         let t = Instant::now();
+        let mut suspects = Vec::new();
         if opt.edge_recovery && close {
             // The edges still crossing after the rounds get a few more pushes of their own,
             // without adjustment pulling them back. Every edge is tested: after a round's
@@ -620,16 +621,19 @@ impl Rounds<'_> {
             // from the body costs about what it saves (58–92% of the shared garments'
             // edges are close enough to need the test anyway).
             let d: Vec<f64> = vec![0.0; x.len()];
-            report.recovered_edges += sweep_crossing_edges(x, &springs.edges, false, |x, list| {
+            let (pushes, left) = sweep_crossing_edges(x, &springs.edges, false, |x, list| {
                 recover_edge_list(col.body, x, list, &d, pinned, opt.clearance)
             });
+            report.recovered_edges += pushes;
+            suspects = left;
             if col.count() > 1 {
                 // Likewise for the edges still crossing a layer below.
                 report.recovered_edges +=
                     sweep_crossing_edges(x, &springs.edges, true, |x, list| {
                         let all = col.all_hits(x, hints);
                         recover_layer_edge_list(col, x, list, &all, pinned, opt.clearance)
-                    });
+                    })
+                    .0;
             }
         }
         let before = x.to_vec();
@@ -645,6 +649,10 @@ impl Rounds<'_> {
             // Over layers the caller searches again (its report decides with no clearance).
             return hits;
         }
+        if opt.edge_recovery && close && c.vertices > 0 {
+            report.recovered_vertices +=
+                self.body_last(x, hints, pinned, &before, suspects, &mut hits, report);
+        }
         // The moved vertices' hits are only bounds: search again for the exact ones.
         let hints: &[u32] = hints;
         hits.par_iter_mut().enumerate().for_each(|(i, h)| {
@@ -654,6 +662,63 @@ impl Rounds<'_> {
         });
         *t_rec += ms(t);
         hits
+    }
+
+    /// For a single garment, after the last vertex recovery: its pushes out of the body
+    /// can drag the edges at the moved vertices through it, so those edges (and the ones
+    /// the edge sweeps left crossing) get their pushes once more, and the vertices these
+    /// pushes move are recovered again. Measured on the 20 shared cases: edges crossing the
+    /// body outside self-contact 33 → 6 in all, crossing-free cases 13 → 16, stretch p99
+    /// mean 0.195 → 0.200, for 2–3% more time (a full extra sweep of every edge did about
+    /// the same for 5 ms more per pose; repeating this step gained one edge more). `before` `(n, 3)` is `x` before the
+    /// last vertex recovery; `hits` its result, updated. Returns the vertices moved.
+    #[allow(clippy::too_many_arguments)]
+    fn body_last(
+        &self,
+        x: &mut [DVec3],
+        hints: &mut [u32],
+        pinned: &mut [bool],
+        before: &[DVec3],
+        suspects: Vec<[u32; 2]>,
+        hits: &mut Vec<SignedHit>,
+        report: &mut DressReport,
+    ) -> usize {
+        let (col, opt, springs) = (self.col, self.opt, &self.binding.working);
+        let s = col.count();
+        let mut list: Vec<[u32; 2]> = springs
+            .edges
+            .iter()
+            .filter(|e| {
+                x[e[0] as usize] != before[e[0] as usize]
+                    || x[e[1] as usize] != before[e[1] as usize]
+            })
+            .copied()
+            .chain(suspects)
+            .collect();
+        list.sort_unstable();
+        list.dedup();
+        if list.is_empty() {
+            return 0;
+        }
+        let at_push = x.to_vec();
+        let d: Vec<f64> = vec![0.0; x.len()];
+        report.recovered_edges += sweep_crossing_edges(x, &list, false, |x, l| {
+            recover_edge_list(col.body, x, l, &d, pinned, opt.clearance)
+        })
+        .0;
+        let mut found = hits.clone();
+        {
+            let hints: &[u32] = hints;
+            found.par_iter_mut().enumerate().for_each(|(i, h)| {
+                if x[i] != at_push[i] {
+                    *h = col.closest(x[i], &hints[i * s..(i + 1) * s], opt.clearance);
+                }
+            });
+        }
+        let (c, after) =
+            recover_vertices_from(col, x, hints, pinned, opt.clearance, self.pin, found);
+        *hits = after;
+        c.vertices
     }
 
     /// Over layers, after the last vertex recovery: its pushes out of a layer can drag
@@ -674,7 +739,8 @@ impl Rounds<'_> {
         report.recovered_edges += sweep_crossing_edges(x, &springs.edges, true, |x, list| {
             let all = col.all_hits(x, hints);
             recover_layer_edge_list(col, x, list, &all, pinned, opt.clearance)
-        });
+        })
+        .0;
         let body = Colliders::body(col.body);
         let mut body_hints: Vec<u32> = hints.iter().step_by(s).copied().collect();
         let found = body.hits(x, &mut body_hints, opt.clearance);
