@@ -670,8 +670,10 @@ impl Rounds<'_> {
     /// pushes move are recovered again. Measured on the 20 shared cases: edges crossing the
     /// body outside self-contact 33 → 6 in all, crossing-free cases 13 → 16, stretch p99
     /// mean 0.195 → 0.200, for 2–3% more time (a full extra sweep of every edge did about
-    /// the same for 5 ms more per pose; repeating this step gained one edge more). `before` `(n, 3)` is `x` before the
-    /// last vertex recovery; `hits` its result, updated. Returns the vertices moved.
+    /// the same for 5 ms more per pose; repeating this step gained one edge more).
+    /// `before` `(n, 3)` is `x` before the last vertex recovery, `suspects` the edges the
+    /// sweeps left crossing, `hits` the last recovery's result, updated. Returns the
+    /// vertices moved.
     #[allow(clippy::too_many_arguments)]
     fn body_last(
         &self,
