@@ -144,6 +144,45 @@ impl<'a> Colliders<'a> {
         hits
     }
 
+    /// [`Colliders::all_hits`] for the ends of `edges` only (what the layer edge pushes
+    /// read): the other rows hold a placeholder and their hints are left as they are. The
+    /// later edge sweeps test a few edges each; searching every vertex for them made a
+    /// layered dress cost three single ones.
+    pub fn all_hits_at(
+        &self,
+        x: &[DVec3],
+        hints: &mut [u32],
+        edges: &[[u32; 2]],
+    ) -> Vec<SignedHit> {
+        let s = self.count();
+        if edges.len() * 2 >= x.len() {
+            return self.all_hits(x, hints);
+        }
+        let mut ends: Vec<u32> = edges.iter().flatten().copied().collect();
+        ends.sort_unstable();
+        ends.dedup();
+        let found: Vec<SignedHit> = ends
+            .par_iter()
+            .flat_map_iter(|&i| {
+                let i = i as usize;
+                let h = &hints[i * s..(i + 1) * s];
+                (0..s).map(move |k| self.closest_on(k, x[i], Some(h[k])))
+            })
+            .collect();
+        let Some(&placeholder) = found.first() else {
+            return Vec::new();
+        };
+        let mut all = vec![placeholder; x.len() * s];
+        for (&i, hs) in ends.iter().zip(found.chunks(s)) {
+            let i = i as usize;
+            all[i * s..(i + 1) * s].copy_from_slice(hs);
+            for (h, r) in hints[i * s..(i + 1) * s].iter_mut().zip(hs) {
+                *h = r.hit.tri;
+            }
+        }
+        all
+    }
+
     /// The deciding hit of every point of `x` `(n,)` (see [`Colliders::pick`]); `hints`
     /// `(n, S)` are updated.
     pub fn hits(&self, x: &[DVec3], hints: &mut [u32], clearance: f64) -> Vec<SignedHit> {

@@ -630,7 +630,7 @@ impl Rounds<'_> {
                 // Likewise for the edges still crossing a layer below.
                 report.recovered_edges +=
                     sweep_crossing_edges(x, &springs.edges, true, |x, list| {
-                        let all = col.all_hits(x, hints);
+                        let all = col.all_hits_at(x, hints, list);
                         recover_layer_edge_list(col, x, list, &all, pinned, opt.clearance)
                     })
                     .0;
@@ -739,7 +739,7 @@ impl Rounds<'_> {
         let (col, opt, springs) = (self.col, self.opt, &self.binding.working);
         let s = col.count();
         report.recovered_edges += sweep_crossing_edges(x, &springs.edges, true, |x, list| {
-            let all = col.all_hits(x, hints);
+            let all = col.all_hits_at(x, hints, list);
             recover_layer_edge_list(col, x, list, &all, pinned, opt.clearance)
         })
         .0;

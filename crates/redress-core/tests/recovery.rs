@@ -88,3 +88,27 @@ fn layer_push_moves_the_end_behind_along_the_normal() {
     );
     assert!((x[1] - x[0]).length() > 0.015, "the edge keeps its length");
 }
+
+#[test]
+fn hits_at_edge_ends_match_the_full_search() {
+    use redress_core::collider::Colliders;
+    let body = Surface::new(sphere(DVec3::ZERO, 0.3, 16, 24));
+    let layers = vec![Surface::new(sphere(DVec3::ZERO, 0.32, 12, 16))];
+    let col = Colliders::new(&body, &layers);
+    let x = random_points(21, 200, -0.4, 0.4);
+    let edges: Vec<[u32; 2]> = (0..20).map(|k| [k * 7 % 200, (k * 13 + 5) % 200]).collect();
+    let s = col.count();
+    let mut full_hints = vec![0u32; x.len() * s];
+    let full = col.all_hits(&x, &mut full_hints);
+    let mut hints = vec![0u32; x.len() * s];
+    let some = col.all_hits_at(&x, &mut hints, &edges);
+    assert_eq!(some.len(), full.len());
+    for &i in edges.iter().flatten() {
+        for k in 0..s {
+            let (a, b) = (&some[i as usize * s + k], &full[i as usize * s + k]);
+            assert_eq!(a.hit.tri, b.hit.tri);
+            assert_eq!(a.distance, b.distance);
+            assert_eq!(hints[i as usize * s + k], full_hints[i as usize * s + k]);
+        }
+    }
+}
