@@ -144,6 +144,28 @@ impl<'a> Colliders<'a> {
         hits
     }
 
+    /// Bring `all` (from [`Colliders::all_hits`] at `searched` `(n, 3)`) up to date for
+    /// `x` `(n, 3)`: the rows of the points that moved are searched again, with their hints.
+    pub fn refresh_moved(
+        &self,
+        x: &[DVec3],
+        hints: &mut [u32],
+        searched: &[DVec3],
+        all: &mut [SignedHit],
+    ) {
+        let s = self.count();
+        all.par_chunks_mut(s)
+            .zip(hints.par_chunks_mut(s))
+            .enumerate()
+            .filter(|(i, _)| x[*i] != searched[*i])
+            .for_each(|(i, (hs, h))| {
+                for k in 0..s {
+                    hs[k] = self.closest_on(k, x[i], Some(h[k]));
+                    h[k] = hs[k].hit.tri;
+                }
+            });
+    }
+
     /// [`Colliders::all_hits`] for the ends of `edges` only (what the layer edge pushes
     /// read): the other rows hold a placeholder and their hints are left as they are. The
     /// later edge sweeps test a few edges each; searching every vertex for them made a

@@ -590,7 +590,21 @@ impl Rounds<'_> {
             *t_pa += ms(t);
 
             let t = Instant::now();
-            let found = col.hits(x, hints, opt.clearance);
+            // Over layers the hits on every surface are kept for the layer edge pass: only
+            // the rows of the vertices moved in between are searched again.
+            let mut all = if s > 1 {
+                col.all_hits(x, hints)
+            } else {
+                Vec::new()
+            };
+            let found = if s > 1 {
+                all.par_chunks(s)
+                    .map(|hs| col.pick(hs, opt.clearance))
+                    .collect()
+            } else {
+                col.hits(x, hints, opt.clearance)
+            };
+            let searched = if s > 1 { x.to_vec() } else { Vec::new() };
             let (c, after) =
                 recover_vertices_from(col, x, hints, pinned, opt.clearance, self.pin, found);
             hits = after;
@@ -599,7 +613,7 @@ impl Rounds<'_> {
                 let d: Vec<f64> = hits.iter().map(|h| h.distance).collect();
                 edges = recover_edges(col.body, x, &springs.edges, &d, pinned, opt.clearance);
                 if s > 1 {
-                    let all = col.all_hits(x, hints);
+                    col.refresh_moved(x, hints, &searched, &mut all);
                     edges +=
                         recover_layer_edges(col, x, &springs.edges, &all, pinned, opt.clearance);
                 }

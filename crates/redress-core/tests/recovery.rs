@@ -111,4 +111,16 @@ fn hits_at_edge_ends_match_the_full_search() {
             assert_eq!(hints[i as usize * s + k], full_hints[i as usize * s + k]);
         }
     }
+    // Moving some points and refreshing their rows gives what a full search gives.
+    let mut y = x.clone();
+    for p in y.iter_mut().step_by(3) {
+        *p *= 1.1;
+    }
+    let mut refreshed = full.clone();
+    col.refresh_moved(&y, &mut full_hints, &x, &mut refreshed);
+    let again = col.all_hits(&y, &mut vec![0u32; y.len() * s]);
+    for (a, b) in refreshed.iter().zip(&again) {
+        assert_eq!(a.hit.tri, b.hit.tri);
+        assert_eq!(a.distance, b.distance);
+    }
 }
