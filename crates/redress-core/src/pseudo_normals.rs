@@ -53,7 +53,8 @@ impl PseudoNormals {
         }
     }
 
-    /// Compute all normals of `mesh`; `neighbours` from [`edge_neighbours`].
+    /// Compute the face and vertex normals of `mesh` (edge normals come from
+    /// [`PseudoNormals::edge`]).
     pub fn new(mesh: &TriMesh) -> Self {
         let mut s = Self::default();
         s.update(mesh);

@@ -231,9 +231,10 @@ pub fn recover_edge_list(
 /// `clearance` in front of its plane (moving it to the crossing point instead shortened
 /// the edge to nothing and stretched its neighbours: measured on the shared layered pairs
 /// × 5 poses, the outer layer's stretch p99 0.44–1.19 → 0.29–0.89, its crossing edges
-/// 0.37% → 0.32% (female) and 0.09% → 0.09% (male) on average); an edge with both ends in front that passes through a fold
-/// is pushed out like a body crossing. `hits` `(n, S)` are the vertices' hits on every
-/// surface (from [`Colliders::all_hits`], to skip edges that cannot cross).
+/// 0.37% → 0.32% (female) and 0.09% → 0.09% (male) on average); an edge with both ends in
+/// front that passes through a fold is pushed out like a body crossing. `hits` `(n, S)`
+/// are the vertices' hits on every surface (from [`Colliders::all_hits`], to skip edges
+/// that cannot cross).
 pub fn recover_layer_edges(
     col: Colliders<'_>,
     x: &mut [DVec3],
