@@ -208,7 +208,9 @@ class Binding:
         default 0.3), ``adjust_passes``, ``omega``, ``rounds``, ``edge_recovery``,
         ``untangle_iterations``, ``drape_steps`` (default 5; 0 = off),
         ``relax_iterations`` (global strain relaxation after the drape, default 40; 0 =
-        off; the binding's own value when it was bound with one), ``fabric``
+        off; the binding's own value when it was bound with one), ``inertia`` (with a warm
+        start only, as in :meth:`dress_sequence`: the relaxation's pull toward it, in
+        [0, 1], default 0), ``fabric``
         ('woven' | 'stretchy'), drape parameters (``dt``, ``density``,
         ``stretch_stiffness``, ``shear_stiffness``, ``bend_stiffness``, ``damping``,
         ``gravity``, ``friction``, ``cg_iterations``, ``cg_tolerance``, ``strain_passes``,
@@ -245,8 +247,14 @@ class Binding:
         over so the drape is continuous (``sequence_velocity_scale`` scales them, default
         0.5; ``sequence_correction_scale`` scales the previous frame's correction carried
         over the conformed pose, default 0.9 — both chosen on the temporal measure in
-        ``bench/SEQUENCE.md``: 5 of 8 shared cases under 5 mm instead of 4). Yields one
-        :class:`DressResult` per frame; memory does not grow with the length of the sequence.
+        ``bench/SEQUENCE.md``: 5 of 8 shared cases under 5 mm instead of 4), and the
+        relaxation of each later frame is pulled toward that warm start
+        (``sequence_inertia``, default 0.1; 0 = off: the garment then slipped up to 8 mm
+        over the shoulder in one frame, the temporal measure's worst frame 5.85 mm on
+        male_casualsuit03 × run01, against 3.88 mm, at the price of a stretch p99 up to
+        ~0.07 above a cold dress of the same frame; 0.05 left that case at 5.04 mm). Yields
+        one :class:`DressResult` per frame; memory does not grow with the length of the
+        sequence.
         """
         later = dict(options)
         later["rounds"] = options.pop("sequence_rounds", later.pop("sequence_rounds", 1))
@@ -264,6 +272,7 @@ class Binding:
         vscale = float(options.pop("sequence_velocity_scale", later.pop("sequence_velocity_scale", 0.5)))
         cscale = float(options.pop("sequence_correction_scale",
                                    later.pop("sequence_correction_scale", 0.9)))
+        later["inertia"] = float(options.pop("sequence_inertia", later.pop("sequence_inertia", 0.1)))
         prev: DressResult | None = None
         for k, frame in enumerate(frames):
             body = self._body(frame)

@@ -99,3 +99,30 @@ def test_sequence_budget_options(data: dict) -> None:
     for r in rs[1:]:
         assert r.report["adjust_passes"] <= 5
         assert r.report["drape_steps"] == 0
+
+
+def test_sequence_inertia_holds_the_garment_to_the_warm_start(data: dict) -> None:
+    # The relaxation's pull toward the warm start: with full inertia a warm frame moves
+    # less relative to its bound body points than without.
+    binding, frames = data["binding"], data["frames"]
+
+    def temporal(results: list) -> float:
+        worst = 0.0
+        for k in range(1, len(results)):
+            b0, b1 = _bound(binding, frames[k - 1]), _bound(binding, frames[k])
+            rel = (results[k].vertices - results[k - 1].vertices) - (b1 - b0)
+            worst = max(worst, float(np.percentile(np.linalg.norm(rel, axis=1), 99)))
+        return worst
+
+    free = list(binding.dress_sequence(frames, sequence_inertia=0.0))
+    held = list(binding.dress_sequence(frames, sequence_inertia=1.0))
+    assert temporal(held) < temporal(free)
+    for r in held:
+        assert r.report["inside"] == 0
+
+
+def test_inertia_out_of_range_is_refused(data: dict) -> None:
+    from redress.errors import InvalidOptionError
+
+    with pytest.raises(InvalidOptionError, match="inertia"):
+        data["binding"].dress(data["frames"][1], inertia=1.5)

@@ -6,7 +6,7 @@ use crate::collider::{stack, Colliders};
 use crate::error::{Error, Result};
 use crate::mesh::{edge_lengths, unique_edges, validate, vertex_adjacency, TriMesh};
 use crate::position_adjust::{position_adjust, AdjustOptions, Springs};
-use crate::recover::recover_layer_edges;
+use crate::recover::{recover_layer_edges, recover_vertices_in};
 use crate::surface::Surface;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -65,6 +65,10 @@ impl Default for BindOptions {
         }
     }
 }
+
+/// Vertex pushes out of every surface after the layered settle (see
+/// `Binding::out_of_all`).
+const REST_LAYER_PUSHES: usize = 4;
 
 /// How much the rest repair moved the garment.
 #[derive(Debug, Clone, Copy, Default)]
@@ -192,6 +196,29 @@ impl Binding {
         Ok(b)
     }
 
+    /// Over layers, a dress call keeps the body out exactly but may leave a few vertices
+    /// behind an inner layer (measured: up to 10 of the female outer garment's at rest);
+    /// the rest fit must have none, so push them out of every surface, a few times if a
+    /// push lands behind another fold. Returns the vertices still inside.
+    fn out_of_all(&self, x: &mut [DVec3], hints: &mut [u32]) -> usize {
+        let col = Colliders::new(&self.body, &self.layers);
+        let c = self.options.clearance;
+        let mut pinned = vec![false; x.len()];
+        let stay: Vec<DVec3> = x.to_vec();
+        let keep = |i: usize| stay[i];
+        for _ in 0..REST_LAYER_PUSHES {
+            recover_vertices_in(col, x, hints, &mut pinned, c, &keep);
+            if col.hits(x, hints, 0.0).iter().all(|h| h.distance >= 0.0) {
+                break;
+            }
+        }
+        col.hits(x, hints, 0.0)
+            .iter()
+            .zip(&pinned)
+            .filter(|(h, &p)| !p && h.distance < 0.0)
+            .count()
+    }
+
     /// Make the bound garment a fixed point of dressing at rest: run the adjustment and
     /// recovery rounds once on the rest body and bind again to the result, so dressing the
     /// rest pose changes nothing a person could see.
@@ -214,7 +241,10 @@ impl Binding {
             .map(|l| l.mesh.positions.clone())
             .collect();
         let rest_layers: Vec<&[DVec3]> = rest_layers.iter().map(|l| l.as_slice()).collect();
-        let (out, _) = self.dress_layered(&rest_body, &rest_layers, &opt, &mut state, None)?;
+        let (mut out, _) = self.dress_layered(&rest_body, &rest_layers, &opt, &mut state, None)?;
+        if !self.layers.is_empty() && out.report.inside > 0 {
+            out.report.inside = self.out_of_all(&mut out.vertices, &mut state.hints);
+        }
         let moves = out
             .vertices
             .iter()

@@ -19,7 +19,8 @@ pub struct DrapeOptions {
     pub dt: f64,
     /// Fabric areal density, kg/m².
     pub density: f64,
-    /// Stretch spring stiffness (edges), N/m.
+    /// Stretch spring stiffness (edges), N/m, of a spring of the mean edge length; each
+    /// spring gets it scaled by mean / its rest length ([`Spring::stiffness_scale`]).
     pub stretch_stiffness: f64,
     /// Shear spring stiffness (across quad diagonals), N/m.
     pub shear_stiffness: f64,
@@ -135,8 +136,27 @@ pub struct Spring {
     pub rest: f64,
     /// 0 stretch, 1 shear, 2 bend.
     pub kind: u8,
+    /// Multiplier of the kind's stiffness: `L̄ / rest` for stretch springs (`L̄` their mean
+    /// rest length), 1 for the others. The option is the stiffness of a spring of mean
+    /// length, and every stretch spring resists strain alike, as one uniform material
+    /// does: with one stiffness for all, a short spring pulled by the same strain gave a
+    /// smaller force and took the stretch (measured on the 20 shared cases with the
+    /// relaxation weighted by strain: stretch p99 mean 0.187 → 0.186, crossing edges 7 → 5).
+    pub stiffness_scale: f64,
     /// Slots of blocks (i, j) and (j, i) in the system matrix.
     slots: [usize; 2],
+}
+
+impl Spring {
+    /// Stiffness under `opt`, N/m: its kind's, times [`Spring::stiffness_scale`].
+    pub fn stiffness(&self, opt: &DrapeOptions) -> f64 {
+        let k = match self.kind {
+            0 => opt.stretch_stiffness,
+            1 => opt.shear_stiffness,
+            _ => opt.bend_stiffness,
+        };
+        k * self.stiffness_scale
+    }
 }
 
 /// The garment as a mass-spring system: built once per binding.
@@ -198,63 +218,46 @@ impl DrapeModel {
             let kind = if longest(o1) && longest(o2) { 1 } else { 2 };
             ends.push(([o1.min(o2), o1.max(o2)], l, kind));
         }
-        let pairs: Vec<[u32; 2]> = ends.iter().map(|(e, _, _)| *e).collect();
-        let matrix = BlockMatrix::with_pattern(n, &pairs);
-        let springs = ends
-            .into_iter()
-            .map(|(e, l, kind)| {
-                let slots = [
-                    matrix.slot(e[0], e[1]).unwrap_or(0),
-                    matrix.slot(e[1], e[0]).unwrap_or(0),
-                ];
-                Spring {
-                    ends: e,
-                    rest: l,
-                    kind,
-                    slots,
-                }
-            })
-            .collect();
-        Self {
-            springs,
-            n_stretch: edges.edges.len(),
-            area,
-            edges: edges.clone(),
-            external: Vec::new(),
-            matrix,
-        }
+        Self::assemble(area, &ends, edges.clone())
     }
-}
 
-impl DrapeModel {
     /// A model from explicit springs `(ends, rest length, kind)` and vertex areas `(n,)`;
     /// strain control acts on the kind-0 (stretch) springs.
     pub fn from_springs(area: Vec<f64>, springs: &[([u32; 2], f64, u8)]) -> Self {
+        let stretch: Vec<_> = springs.iter().filter(|s| s.2 == 0).collect();
+        let edges = Springs {
+            edges: stretch.iter().map(|s| s.0).collect(),
+            rest: stretch.iter().map(|s| s.1).collect(),
+        };
+        Self::assemble(area, springs, edges)
+    }
+
+    /// The springs with their matrix slots and stiffness scales (see
+    /// [`Spring::stiffness_scale`]).
+    fn assemble(area: Vec<f64>, springs: &[([u32; 2], f64, u8)], edges: Springs) -> Self {
         let pairs: Vec<[u32; 2]> = springs.iter().map(|s| s.0).collect();
         let matrix = BlockMatrix::with_pattern(area.len(), &pairs);
-        let list: Vec<Spring> = springs
+        let mean_stretch = edges.rest.iter().sum::<f64>() / edges.rest.len().max(1) as f64;
+        let list = springs
             .iter()
-            .map(|&(e, rest, kind)| {
-                let slots = [
+            .map(|&(e, rest, kind)| Spring {
+                ends: e,
+                rest,
+                kind,
+                stiffness_scale: if kind == 0 && rest > 0.0 {
+                    mean_stretch / rest
+                } else {
+                    1.0
+                },
+                slots: [
                     matrix.slot(e[0], e[1]).unwrap_or(0),
                     matrix.slot(e[1], e[0]).unwrap_or(0),
-                ];
-                Spring {
-                    ends: e,
-                    rest,
-                    kind,
-                    slots,
-                }
+                ],
             })
             .collect();
-        let stretch: Vec<&Spring> = list.iter().filter(|s| s.kind == 0).collect();
-        let edges = Springs {
-            edges: stretch.iter().map(|s| s.ends).collect(),
-            rest: stretch.iter().map(|s| s.rest).collect(),
-        };
         Self {
-            n_stretch: edges.edges.len(),
             springs: list,
+            n_stretch: edges.edges.len(),
             area,
             edges,
             external: Vec::new(),
@@ -271,11 +274,7 @@ impl DrapeModel {
             e += 0.5 * m * v[i].length_squared() - m * g.dot(x[i]);
         }
         for s in &self.springs {
-            let k = [
-                opt.stretch_stiffness,
-                opt.shear_stiffness,
-                opt.bend_stiffness,
-            ][s.kind.min(2) as usize];
+            let k = s.stiffness(opt);
             let l = (x[s.ends[1] as usize] - x[s.ends[0] as usize]).length();
             let k = if l < s.rest {
                 k * opt.compression_stiffness
@@ -407,11 +406,7 @@ fn assemble(
     // Kx v accumulated into rhs as h² K v; start from zero.
     rhs.iter_mut().for_each(|r| *r = DVec3::ZERO);
     for s in &model.springs {
-        let k = match s.kind {
-            0 => opt.stretch_stiffness,
-            1 => opt.shear_stiffness,
-            _ => opt.bend_stiffness,
-        };
+        let k = s.stiffness(opt);
         if k == 0.0 {
             continue;
         }

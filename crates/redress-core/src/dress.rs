@@ -13,7 +13,7 @@ use crate::recover::{
     recover_edge_list, recover_edges, recover_layer_edge_list, recover_layer_edges,
     recover_vertices_from,
 };
-use crate::strain_relax::{cross_springs, RelaxModel, RelaxReport};
+use crate::strain_relax::{Inertia, RelaxModel, RelaxReport};
 use crate::stretch::{percentile, stretch};
 use crate::surface::{SignedHit, Surface};
 use crate::untangle::{anchor_normals, untangle};
@@ -49,6 +49,25 @@ pub struct DressOptions {
     /// Iterations of the global strain relaxation after the rounds and the drape
     /// ([`crate::strain_relax`]; 0 = off, then one more adjustment round instead).
     pub relax_iterations: usize,
+    /// With a warm start only: how strongly the relaxation pulls each vertex toward where
+    /// the warm start put it, in [0, 1] (see [`crate::strain_relax::Inertia`]; 0 = off).
+    pub inertia: f64,
+}
+
+/// Share of the clearance that a garment edge's middle is pushed out to, and that the
+/// relaxation keeps edge middles at. Keeping a coarse garment's long edges a full
+/// clearance out over a convex limb lifts their ends by the chord's sagitta plus the
+/// clearance and stretches the short edges around them; vertices keep the full clearance.
+/// Measured on the 20 shared cases (and again with the clearance 1e-5 m larger): stretch
+/// p99 mean 0.186 / 0.186 at 1, 0.175 / 0.175 at 0.5, 0.171 / 0.171 at 0.25; edges crossing
+/// the body outside self-contact, in all, 5 / 6, 5 / 4 and 11 / 11.
+pub const EDGE_CLEARANCE_SHARE: f64 = 0.5;
+
+impl DressOptions {
+    /// The clearance of edge middles, metres ([`EDGE_CLEARANCE_SHARE`] of `clearance`).
+    pub fn edge_clearance(&self) -> f64 {
+        self.clearance * EDGE_CLEARANCE_SHARE
+    }
 }
 
 impl Default for DressOptions {
@@ -65,6 +84,7 @@ impl Default for DressOptions {
             edge_recovery: true,
             drape: DrapeOptions::default(),
             relax_iterations: 40,
+            inertia: 0.0,
         }
     }
 }
@@ -236,6 +256,12 @@ impl Binding {
             _ => conformed.clone(),
         };
         let t_conform = ms(t);
+        // The warm start itself, for the relaxation's inertia.
+        let start = if warm.is_some() && opt.inertia > 0.0 {
+            x.clone()
+        } else {
+            Vec::new()
+        };
 
         let mut pinned = vec![false; n];
         let normals = if opt.untangle_iterations > 0 && self.facing.len() == self.faces.len() {
@@ -334,11 +360,15 @@ impl Binding {
         // female_casualsuit01 over female_sportsuit01 × fight02, against 0.2% without).
         let finish_rounds = if relaxed {
             if state.relax.is_none() {
-                let cross = cross_springs(&self.bound, &self.faces, &self.working.edges);
-                state.relax = Some(RelaxModel::new(n, &self.working, &cross, &self.bound)?);
+                state.relax = Some(RelaxModel::new(n, &self.working, &self.bound)?);
             }
             if let Some(model) = state.relax.as_ref() {
-                report.relax = relax_in_planes(self, col, model, &mut x, hints, &pinned, opt);
+                let inertia = Inertia {
+                    anchor: &start,
+                    share: opt.inertia,
+                };
+                report.relax =
+                    relax_in_planes(self, col, model, &mut x, hints, &pinned, opt, inertia);
             }
             // The relaxed garment keeps its spread: only the edge pushes and the last
             // vertex recovery follow, no adjustment round to pile the stretch up again
@@ -435,6 +465,7 @@ fn rest_load_compensation(
 
 /// Relax `x` with [`RelaxModel::relax`] inside the half-spaces of the closest points of its
 /// vertices and of its edge middles (one search each, at the start).
+#[allow(clippy::too_many_arguments)]
 fn relax_in_planes(
     b: &Binding,
     col: Colliders<'_>,
@@ -443,6 +474,7 @@ fn relax_in_planes(
     hints: &mut [u32],
     pinned: &[bool],
     opt: &DressOptions,
+    inertia: Inertia<'_>,
 ) -> RelaxReport {
     let hits = col.hits(x, hints, opt.clearance);
     let vertex_planes = collision_planes(&hits, pinned, opt.clearance);
@@ -468,7 +500,7 @@ fn relax_in_planes(
                     hi.distance.min(hj.distance),
                     point,
                     normal,
-                    opt.clearance,
+                    opt.edge_clearance(),
                 );
             }
             let h = col.closest(
@@ -476,17 +508,18 @@ fn relax_in_planes(
                 &hints[i * s..(i + 1) * s],
                 opt.clearance,
             );
-            plane_within_reach(h.distance, h.hit.point, h.normal, opt.clearance)
+            plane_within_reach(h.distance, h.hit.point, h.normal, opt.edge_clearance())
         })
         .collect();
     let band = (1.0 - opt.compression, 1.0 + opt.threshold);
-    model.relax(
+    model.relax_with(
         x,
         &vertex_planes,
         &middle_planes,
         pinned,
         band,
         opt.relax_iterations,
+        inertia,
     )
 }
 
@@ -611,7 +644,14 @@ impl Rounds<'_> {
             let mut edges = 0;
             if opt.edge_recovery {
                 let d: Vec<f64> = hits.iter().map(|h| h.distance).collect();
-                edges = recover_edges(col.body, x, &springs.edges, &d, pinned, opt.clearance);
+                edges = recover_edges(
+                    col.body,
+                    x,
+                    &springs.edges,
+                    &d,
+                    pinned,
+                    opt.edge_clearance(),
+                );
                 if s > 1 {
                     col.refresh_moved(x, hints, &searched, &mut all);
                     edges +=
@@ -636,7 +676,7 @@ impl Rounds<'_> {
             // edges are close enough to need the test anyway).
             let d: Vec<f64> = vec![0.0; x.len()];
             let (pushes, left) = sweep_crossing_edges(x, &springs.edges, false, |x, list| {
-                recover_edge_list(col.body, x, list, &d, pinned, opt.clearance)
+                recover_edge_list(col.body, x, list, &d, pinned, opt.edge_clearance())
             });
             report.recovered_edges += pushes;
             suspects = left;
@@ -719,7 +759,7 @@ impl Rounds<'_> {
         let at_push = x.to_vec();
         let d: Vec<f64> = vec![0.0; x.len()];
         report.recovered_edges += sweep_crossing_edges(x, &list, false, |x, l| {
-            recover_edge_list(col.body, x, l, &d, pinned, opt.clearance)
+            recover_edge_list(col.body, x, l, &d, pinned, opt.edge_clearance())
         })
         .0;
         let mut found = hits.clone();
@@ -815,6 +855,9 @@ fn check_options(o: &DressOptions) -> Result<()> {
     }
     if !(1.0..2.0).contains(&o.omega) {
         return bad(format!("omega must be in [1, 2), got {}", o.omega));
+    }
+    if !(0.0..=1.0).contains(&o.inertia) {
+        return bad(format!("inertia must be in [0, 1], got {}", o.inertia));
     }
     o.drape.check()
 }

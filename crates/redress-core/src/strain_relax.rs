@@ -15,16 +15,21 @@
 //! against the CG figures in the bench notes; it also grew faster than linearly.
 //!
 //! Energy: `Σ_e w_e |x_i − x_j − d_e|² + W_v Σ_i |x_i − p_i|² + W_m Σ_e |(x_i + x_j)/2 − q_e|²`
-//! with `w_e = 1 / L_e` (a spring of uniform material), `d_e` the edge clamped to
+//! with `w_e = 1 / L_e²`, so that every edge's strain weighs the same whatever its length
+//! (the stretch figures are percentiles over edges; with `1 / L_e`, a uniform material,
+//! the short edges took the strain: 85–90% of the most stretched 1% of edges were in the
+//! shortest quarter, and the stretch p99 mean over the 20 shared cases was 0.200 against
+//! 0.187), `d_e` the edge clamped to
 //! `[lo, hi]·L_e`, `p_i`, `q_e` the vertex and middle projected into their half-spaces
 //! (themselves when already inside), `W = weight · mean(w_e)`. The vertex terms double as
-//! the proximal term that keeps the matrix positive definite. Two more terms keep the
-//! relaxed mesh from folding at its own scale (cusps): cross springs between the vertices
-//! opposite each interior edge, and a limit on each vertex's Laplacian (its discrete
-//! curvature) at 1.2 times its rest value.
+//! the proximal term that keeps the matrix positive definite. One more term keeps the
+//! relaxed mesh from folding at its own scale (cusps): a limit on each vertex's Laplacian
+//! (its discrete curvature) at 1.2 times its rest value. (Cross springs between the
+//! vertices opposite each interior edge did that too while the edges weighed `1 / L_e`;
+//! beside edges weighted by strain they changed nothing measurable — stretch p99 mean
+//! 0.174 with them, 0.175 without, cusp share 1.54% both — and were dropped.)
 
 use crate::error::{Error, Result};
-use crate::mesh::edge_triangles;
 use crate::pcg::{pcg, rows_mul, symmetric_pattern, Operator};
 use crate::position_adjust::{Plane, Springs};
 use glam::{DMat3, DVec3};
@@ -34,43 +39,12 @@ pub const VERTEX_WEIGHT: f64 = 5.0;
 /// Weight of the edge-middle half-space terms, relative to the mean spring weight.
 pub const MIDDLE_WEIGHT: f64 = 5.0;
 
-/// Weight of the cross springs (between the two vertices opposite an interior edge),
-/// relative to the edge springs.
-pub const CROSS_WEIGHT: f64 = 0.5;
-/// The band a cross spring is held to, `[CROSS_BAND, 1 / CROSS_BAND]` times its rest
-/// length: folding two equilateral triangles by 45° shortens it by about 8%. Measured on
-/// the 20 shared cases: weight 0.5 and band 0.9 lower the cusp share from 2.1% to 1.6%
-/// (median); a weight of 2 holds the mesh too stiffly and leaves more crossing edges.
-pub const CROSS_BAND: f64 = 0.9;
-
-/// Cross springs of a garment: for every interior edge, the two vertices opposite it, with
-/// their distance in `rest` `(n, 3)` as rest length. Holding them keeps the mesh from
-/// folding at its own scale (cusps).
-pub fn cross_springs(rest: &[DVec3], faces: &[[u32; 3]], edges: &[[u32; 2]]) -> Springs {
-    let mut out = Springs {
-        edges: Vec::new(),
-        rest: Vec::new(),
-    };
-    for tris in edge_triangles(faces, edges) {
-        if let [(_, o1), (_, o2)] = tris[..] {
-            let l = (rest[o2 as usize] - rest[o1 as usize]).length();
-            if o1 != o2 && l > 0.0 {
-                out.edges.push([o1.min(o2), o1.max(o2)]);
-                out.rest.push(l);
-            }
-        }
-    }
-    out
-}
-
 /// The relaxation system of one garment (built once per binding).
 #[derive(Clone)]
 pub struct RelaxModel {
     edges: Vec<[u32; 2]>,
     rest: Vec<f64>,
     weight: Vec<f64>,
-    cross: Springs,
-    cross_weight: Vec<f64>,
     vertex_weight: f64,
     middle_weight: f64,
     matrix: ScalarMatrix,
@@ -183,6 +157,19 @@ impl std::fmt::Debug for RelaxModel {
     }
 }
 
+/// A pull of the relaxation toward earlier positions: each vertex term's target is moved
+/// `share` (in [0, 1]) of the way from the current iterate to `anchor` `(n, 3)` (empty =
+/// none). In a sequence the anchor is the previous frame carried over the new pose, and
+/// the pull is the inertia that keeps the garment from slipping over the body from one
+/// frame to the next.
+#[derive(Debug, Clone, Copy)]
+pub struct Inertia<'a> {
+    /// Positions `(n, 3)` to pull toward, metres.
+    pub anchor: &'a [DVec3],
+    /// How far toward them each vertex target moves, in [0, 1].
+    pub share: f64,
+}
+
 /// What one relaxation did.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct RelaxReport {
@@ -195,10 +182,10 @@ pub struct RelaxReport {
 }
 
 impl RelaxModel {
-    /// Build the system for `n` vertices, the edge `springs` (rest lengths `L_e`, metres),
-    /// the `cross` springs (see [`cross_springs`]; may be empty) and the curvature limit
-    /// taken on `shape` `(n, 3)` (the garment at rest; empty = no limit).
-    pub fn new(n: usize, springs: &Springs, cross: &Springs, shape: &[DVec3]) -> Result<Self> {
+    /// Build the system for `n` vertices, the edge `springs` (rest lengths `L_e`, metres)
+    /// and the curvature limit taken on `shape` `(n, 3)` (the garment at rest; empty = no
+    /// limit).
+    pub fn new(n: usize, springs: &Springs, shape: &[DVec3]) -> Result<Self> {
         let bad = |m: String| Error::InvalidMesh(m);
         if n == 0 || springs.edges.is_empty() {
             return Err(bad("strain relaxation needs a garment with edges".into()));
@@ -206,32 +193,26 @@ impl RelaxModel {
         let weight: Vec<f64> = springs
             .rest
             .iter()
-            .map(|&l| if l > 0.0 { 1.0 / l } else { 0.0 })
+            .map(|&l| if l > 0.0 { 1.0 / (l * l) } else { 0.0 })
             .collect();
         let mean = weight.iter().sum::<f64>() / weight.len() as f64;
         if !(mean.is_finite() && mean > 0.0) {
             return Err(bad("garment edges have no length".into()));
         }
         let (vertex_weight, middle_weight) = (VERTEX_WEIGHT * mean, MIDDLE_WEIGHT * mean);
-        let cw = CROSS_WEIGHT;
-        let cross_weight: Vec<f64> = cross
-            .rest
-            .iter()
-            .map(|&l| if l > 0.0 { cw / l } else { 0.0 })
-            .collect();
-        for (what, list) in [("edge", springs), ("cross spring", cross)] {
-            if let Some(e) = list
+        {
+            if let Some(e) = springs
                 .edges
                 .iter()
                 .find(|e| e[0] as usize >= n || e[1] as usize >= n || e[0] == e[1])
             {
                 return Err(bad(format!(
-                    "{what} ({}, {}) is not a pair of {n} vertices",
+                    "edge ({}, {}) is not a pair of {n} vertices",
                     e[0], e[1]
                 )));
             }
         }
-        let mut pairs: Vec<[u32; 2]> = springs.edges.iter().chain(&cross.edges).copied().collect();
+        let mut pairs: Vec<[u32; 2]> = springs.edges.clone();
         let (offsets, nbrs) = symmetric_pattern(n, &springs.edges);
         let bw = BEND_WEIGHT * mean;
         let bend = (bw > 0.0 && shape.len() == n).then(|| {
@@ -272,11 +253,6 @@ impl RelaxModel {
             add(e[1], e[1], w + m);
             add(e[0], e[1], m - w);
         }
-        for (e, &w) in cross.edges.iter().zip(&cross_weight) {
-            add(e[0], e[0], w);
-            add(e[1], e[1], w);
-            add(e[0], e[1], -w);
-        }
         if let Some(bd) = &bend {
             for i in 0..n {
                 let nb = &bd.nbrs[bd.offsets[i] as usize..bd.offsets[i + 1] as usize];
@@ -299,8 +275,6 @@ impl RelaxModel {
             edges: springs.edges.clone(),
             rest: springs.rest.clone(),
             weight,
-            cross: cross.clone(),
-            cross_weight,
             vertex_weight,
             middle_weight,
             matrix,
@@ -332,7 +306,36 @@ impl RelaxModel {
         band: (f64, f64),
         iterations: usize,
     ) -> RelaxReport {
+        let still = Inertia {
+            anchor: &[],
+            share: 0.0,
+        };
+        self.relax_with(
+            x,
+            vertex_planes,
+            middle_planes,
+            pinned,
+            band,
+            iterations,
+            still,
+        )
+    }
+
+    /// [`RelaxModel::relax`] with each vertex term pulled toward `inertia.anchor` (see
+    /// [`Inertia`]).
+    #[allow(clippy::too_many_arguments)]
+    pub fn relax_with(
+        &self,
+        x: &mut [DVec3],
+        vertex_planes: &[Option<Plane>],
+        middle_planes: &[Option<Plane>],
+        pinned: &[bool],
+        band: (f64, f64),
+        iterations: usize,
+        inertia: Inertia<'_>,
+    ) -> RelaxReport {
         let n = self.n;
+        let anchor = (inertia.anchor.len() == n && inertia.share > 0.0).then_some(inertia.anchor);
         if x.len() != n || iterations == 0 {
             return RelaxReport::default();
         }
@@ -345,7 +348,11 @@ impl RelaxModel {
             let mut b = vec![DVec3::ZERO; n];
             for (i, xi) in x.iter().enumerate() {
                 let p = vertex_planes.get(i).copied().flatten();
-                b[i] += into_half_space(*xi, p) * self.vertex_weight;
+                let y = match anchor {
+                    Some(a) => *xi + (a[i] - *xi) * inertia.share,
+                    None => *xi,
+                };
+                b[i] += into_half_space(y, p) * self.vertex_weight;
             }
             for (k, (e, (&l0, &w))) in self
                 .edges
@@ -362,18 +369,6 @@ impl RelaxModel {
                 let m = q * (0.5 * self.middle_weight);
                 b[i] += m;
                 b[j] += m;
-            }
-            let (clo, chi) = (CROSS_BAND, 1.0 / CROSS_BAND);
-            for (e, (&l0, &w)) in self
-                .cross
-                .edges
-                .iter()
-                .zip(self.cross.rest.iter().zip(&self.cross_weight))
-            {
-                let (i, j) = (e[0] as usize, e[1] as usize);
-                let target = into_band(x[i] - x[j], l0, clo, chi);
-                b[i] += target * w;
-                b[j] -= target * w;
             }
             if let Some(bd) = &self.bend {
                 let slack = BEND_SLACK;
@@ -429,17 +424,10 @@ mod tests {
     use super::*;
     use crate::position_adjust::tests::strip;
 
-    fn none() -> Springs {
-        Springs {
-            edges: Vec::new(),
-            rest: Vec::new(),
-        }
-    }
-
     #[test]
     fn a_strip_within_its_band_is_a_fixed_point() {
         let (x0, springs) = strip(10, 1.0);
-        let model = RelaxModel::new(x0.len(), &springs, &none(), &[]).unwrap();
+        let model = RelaxModel::new(x0.len(), &springs, &[]).unwrap();
         let mut x = x0.clone();
         model.relax(&mut x, &[], &[], &[], (0.7, 1.01), 20);
         for (a, b) in x.iter().zip(&x0) {
@@ -460,13 +448,62 @@ mod tests {
         for k in [0, 1, n - 2, n - 1] {
             pinned[k] = true;
         }
-        let model = RelaxModel::new(n, &springs, &none(), &[]).unwrap();
+        let model = RelaxModel::new(n, &springs, &[]).unwrap();
         model.relax(&mut x, &[], &[], &pinned, (0.7, 1.01), 400);
         let along: Vec<f64> = (0..10).map(|i| x[2 * i + 2].x - x[2 * i].x).collect();
         let mean = along.iter().sum::<f64>() / along.len() as f64;
         assert!((mean - 1.3).abs() < 1e-6, "{mean}");
         for l in &along {
             assert!((l - 1.3).abs() < 0.07, "{along:?}");
+        }
+    }
+
+    #[test]
+    fn a_stretch_forced_on_a_short_and_a_long_edge_goes_by_their_length() {
+        // Edges of rest length 1 and 3 in a row, ends held 10% apart: the energy
+        // Σ (strain_e)² under Σ l_e = 4.4 has strain_e = λ L_e, so 4% and 12% (with
+        // weights 1 / L_e, a uniform material, both would take 10%).
+        let springs = Springs {
+            edges: vec![[0, 1], [1, 2]],
+            rest: vec![1.0, 3.0],
+        };
+        let mut x = vec![
+            DVec3::ZERO,
+            DVec3::new(1.1, 0.0, 0.0),
+            DVec3::new(4.4, 0.0, 0.0),
+        ];
+        let model = RelaxModel::new(3, &springs, &[]).unwrap();
+        model.relax(&mut x, &[], &[], &[true, false, true], (0.7, 1.0), 300);
+        let short = x[1].x - 1.0;
+        let long = (x[2].x - x[1].x) / 3.0 - 1.0;
+        assert!((short - 0.04).abs() < 1e-4, "{short}");
+        assert!((long - 0.12).abs() < 1e-4, "{long}");
+    }
+
+    #[test]
+    fn inertia_pulls_a_free_strip_to_its_anchor() {
+        // Moved rigidly the strip keeps its lengths, so with full inertia the anchor is the
+        // minimum; without, the strip stays where it is.
+        let (x0, springs) = strip(6, 1.0);
+        let anchor: Vec<DVec3> = x0.iter().map(|p| *p + DVec3::new(0.0, 0.0, 0.01)).collect();
+        let model = RelaxModel::new(x0.len(), &springs, &[]).unwrap();
+        let mut x = x0.clone();
+        let pull = Inertia {
+            anchor: &anchor,
+            share: 1.0,
+        };
+        model.relax_with(&mut x, &[], &[], &[], (0.7, 1.01), 200, pull);
+        for (a, b) in x.iter().zip(&anchor) {
+            assert!((*a - *b).length() < 1e-6, "{a} vs {b}");
+        }
+        let mut y = x0.clone();
+        let none = Inertia {
+            anchor: &anchor,
+            share: 0.0,
+        };
+        model.relax_with(&mut y, &[], &[], &[], (0.7, 1.01), 200, none);
+        for (a, b) in y.iter().zip(&x0) {
+            assert!((*a - *b).length() < 1e-9, "{a} vs {b}");
         }
     }
 
@@ -479,7 +516,7 @@ mod tests {
             offset: 0.0,
         };
         let planes = vec![Some(plane); x.len()];
-        let model = RelaxModel::new(x.len(), &springs, &none(), &[]).unwrap();
+        let model = RelaxModel::new(x.len(), &springs, &[]).unwrap();
         model.relax(&mut x, &planes, &[], &[], (0.7, 1.01), 200);
         for p in &x {
             assert!(p.z > 0.5 - 1e-3, "{p}");
@@ -522,7 +559,7 @@ mod tests {
         let (flat, springs) = grid(k);
         let centre = 2 * k + 2;
         let height = |shape: &[DVec3]| {
-            let model = RelaxModel::new(flat.len(), &springs, &none(), shape).unwrap();
+            let model = RelaxModel::new(flat.len(), &springs, shape).unwrap();
             let mut x = flat.clone();
             x[centre].z += 0.3;
             let pinned: Vec<bool> = (0..k * k)
@@ -543,6 +580,6 @@ mod tests {
             edges: vec![[0, 5]],
             rest: vec![1.0],
         };
-        assert!(RelaxModel::new(3, &springs, &none(), &[]).is_err());
+        assert!(RelaxModel::new(3, &springs, &[]).is_err());
     }
 }

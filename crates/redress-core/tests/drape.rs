@@ -71,6 +71,65 @@ fn hanging_chain_reaches_static_elongation() {
     }
 }
 
+#[test]
+fn springs_of_different_lengths_stretch_as_one_material() {
+    // Rest lengths alternate l0 and 3 l0: each spring's stiffness is k L̄ / L_e, so under
+    // the tension T of the masses below, every spring takes the strain T / (k L̄).
+    let n = 7;
+    let (l0, k, area, density, g) = (0.04, 20.0, 0.01, 0.2, 9.81);
+    let rest: Vec<f64> = (0..n - 1)
+        .map(|i| if i % 2 == 0 { l0 } else { 3.0 * l0 })
+        .collect();
+    let mean = rest.iter().sum::<f64>() / rest.len() as f64;
+    let springs: Vec<([u32; 2], f64, u8)> = (0..n - 1)
+        .map(|i| ([i as u32, i as u32 + 1], rest[i], 0))
+        .collect();
+    let mut model = DrapeModel::from_springs(vec![area; n], &springs);
+    for (s, &l) in model.springs.iter().zip(&rest) {
+        assert!((s.stiffness_scale * l - mean).abs() < 1e-12);
+    }
+    let mut x = vec![DVec3::ZERO; n];
+    for i in 1..n {
+        x[i] = x[i - 1] - DVec3::Y * rest[i - 1];
+    }
+    let mut v = vec![DVec3::ZERO; n];
+    let mut pinned = vec![false; n];
+    pinned[0] = true;
+    let o = DrapeOptions {
+        steps: 3000,
+        dt: 0.01,
+        density,
+        stretch_stiffness: k,
+        damping: 0.05,
+        gravity: [0.0, -g, 0.0],
+        cg_iterations: 200,
+        cg_tolerance: 1e-12,
+        ..opts()
+    };
+    let mut hints = vec![0; n];
+    drape(
+        &mut model,
+        &far_body(),
+        &mut x,
+        &mut v,
+        &mut hints,
+        &pinned,
+        0.002,
+        10.0,
+        &o,
+    );
+    let m = area * density;
+    for j in 0..n - 1 {
+        let below = (n - 1 - j) as f64;
+        let strain = (x[j + 1] - x[j]).length() / rest[j] - 1.0;
+        let expect = below * m * g / (k * mean);
+        assert!(
+            (strain - expect).abs() < 1e-6,
+            "spring {j}: {strain} vs {expect}"
+        );
+    }
+}
+
 fn sheet(nx: usize, ny: usize, h: f64) -> TriMesh {
     let mut v = Vec::new();
     for j in 0..=ny {

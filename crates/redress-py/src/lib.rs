@@ -219,6 +219,7 @@ fn dress_options(o: Option<&Bound<'_, PyDict>>) -> PyResult<(core::DressOptions,
         edge_recovery: r.get("edge_recovery", d.edge_recovery)?,
         drape: drape_options(&mut r)?,
         relax_iterations: r.get("relax_iterations", d.relax_iterations)?,
+        inertia: r.get("inertia", d.inertia)?,
     };
     let threads: usize = r.get("threads", 0usize)?;
     r.finish()?;
