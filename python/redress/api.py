@@ -239,21 +239,20 @@ class Binding:
         ``frames`` is a ``(f, nb, 3)`` array or any iterable of ``(nb, 3)`` positions.
         After the first frame the iteration budget is reduced (``sequence_rounds``,
         ``sequence_adjust_passes``, ``sequence_drape_steps``, ``sequence_relax_iterations``
-        override it; defaults 1 round, 20 passes, 1 drape step, 25 relaxation iterations
-        (none if the binding dresses without), measured in ``bench/SEQUENCE.md``: with 25
-        iterations every shared sequence stays under 5 mm on the temporal measure (with 15
-        one did not: 5.2–5.4 mm), and 20 adjustment passes instead of 40 pay for them, warm
-        frames staying about 2× faster than cold ones) and velocities carry
-        over so the drape is continuous (``sequence_velocity_scale`` scales them, default
-        0.5; ``sequence_correction_scale`` scales the previous frame's correction carried
-        over the conformed pose, default 0.9 — both chosen on the temporal measure in
-        ``bench/SEQUENCE.md``: 5 of 8 shared cases under 5 mm instead of 4), and the
-        relaxation of each later frame is pulled toward that warm start
-        (``sequence_inertia``, default 0.1; 0 = off: the garment then slipped up to 8 mm
-        over the shoulder in one frame, the temporal measure's worst frame 5.85 mm on
-        male_casualsuit03 × run01, against 3.88 mm, at the price of a stretch p99 up to
-        ~0.07 above a cold dress of the same frame; 0.05 left that case at 5.04 mm). Yields
-        one :class:`DressResult` per frame; memory does not grow with the length of the
+        override it; defaults 1 round, 20 passes, 1 drape step, 15 relaxation iterations
+        (none if the binding dresses without)), velocities carry over so the drape is
+        continuous (``sequence_velocity_scale`` scales them, default 0.5;
+        ``sequence_correction_scale`` scales the previous frame's correction carried over
+        the conformed pose, default 0.9), and the relaxation of each later frame is pulled
+        toward that warm start (``sequence_inertia``, in [0, 1], default 0.15; 0 = off).
+        All measured in ``bench/SEQUENCE.md`` on the 8 shared sequences: without inertia
+        the garment slipped up to 8 mm over a shoulder in one frame (worst frame of the
+        temporal measure 5.85 mm on male_casualsuit03 × run01); inertia 0.15 with 15
+        relaxation iterations keeps every sequence under 4.7 mm with warm frames 2.3–2.8×
+        faster than cold ones (0.1 with 25 iterations: 4.6 mm but four sequences under 2×;
+        0.1 with 15: 4.95 mm), at the price of a stretch p99 up to ~0.07 above a cold dress
+        of the same frame (the garment keeps to where the last frame put it). Yields one
+        :class:`DressResult` per frame; memory does not grow with the length of the
         sequence.
         """
         later = dict(options)
@@ -267,12 +266,12 @@ class Binding:
         relax = options.pop("sequence_relax_iterations", later.pop("sequence_relax_iterations", None))
         if relax is None:
             full = options.get("relax_iterations", self.options.get("relax_iterations", 40))
-            relax = min(25, int(full))
+            relax = min(15, int(full))
         later["relax_iterations"] = relax
         vscale = float(options.pop("sequence_velocity_scale", later.pop("sequence_velocity_scale", 0.5)))
         cscale = float(options.pop("sequence_correction_scale",
                                    later.pop("sequence_correction_scale", 0.9)))
-        later["inertia"] = float(options.pop("sequence_inertia", later.pop("sequence_inertia", 0.1)))
+        later["inertia"] = float(options.pop("sequence_inertia", later.pop("sequence_inertia", 0.15)))
         prev: DressResult | None = None
         for k, frame in enumerate(frames):
             body = self._body(frame)

@@ -34,10 +34,19 @@ use crate::pcg::{pcg, rows_mul, symmetric_pattern, Operator};
 use crate::position_adjust::{Plane, Springs};
 use glam::{DMat3, DVec3};
 
-/// Weight of the vertex half-space terms, relative to the mean spring weight.
-pub const VERTEX_WEIGHT: f64 = 5.0;
-/// Weight of the edge-middle half-space terms, relative to the mean spring weight.
-pub const MIDDLE_WEIGHT: f64 = 5.0;
+/// Weight of the vertex half-space terms, relative to the mean spring weight. With the
+/// springs weighted by strain (`1 / L_e²`) the mean weight is set by the short edges, and
+/// the half-space terms of 5 (chosen with `1 / L_e`) held the garment too hard; measured
+/// on the 20 shared cases (vertex / middle weight: stretch p99 mean, cusp share mean,
+/// edges crossing outside self-contact in all, then again with the clearance 1e-5 m
+/// larger): 5 / 5: 0.175, 1.54%, 5 | 0.175, 1.54%, 4; 2.5 / 2.5: 0.173, 1.46%, 2 |
+/// 0.169, 1.46%, 5; 1.25 / 1.25: 0.164, 1.42%, 2 | 0.166, 1.44%, 5; 0.6 / 1.25: 0.163,
+/// 1.41%, 4 | 0.163, 1.42%, 5; 0.6 / 0.6: 0.162, 1.38%, 11 | 0.161, 1.36%, 9. The
+/// global step stays well conditioned: 5 CG iterations give the figures of 10.
+pub const VERTEX_WEIGHT: f64 = 0.6;
+/// Weight of the edge-middle half-space terms, relative to the mean spring weight (see
+/// [`VERTEX_WEIGHT`]: lower, more edges are left for the closing pushes).
+pub const MIDDLE_WEIGHT: f64 = 1.25;
 
 /// The relaxation system of one garment (built once per binding).
 #[derive(Clone)]
@@ -145,7 +154,8 @@ fn into_band(d: DVec3, rest: f64, lo: f64, hi: f64) -> DVec3 {
 /// Conjugate-gradient iterations per global step (warm-started from the last positions).
 /// Always this many: a stop on a residual relative to the right-hand side would depend on
 /// where the garment is in space, and dressing must commute with moving the body rigidly.
-/// Five reach the quality of a converged solve on the 20 shared cases (three do not).
+/// Five reach the quality of a converged solve on the 20 shared cases (three do not; ten
+/// give the same figures).
 const CG_ITERATIONS: usize = 5;
 
 impl std::fmt::Debug for RelaxModel {
