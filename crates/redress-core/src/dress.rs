@@ -512,7 +512,7 @@ fn relax_in_planes(
         })
         .collect();
     let band = (1.0 - opt.compression, 1.0 + opt.threshold);
-    model.relax_with(
+    model.relax(
         x,
         &vertex_planes,
         &middle_planes,

@@ -180,6 +180,14 @@ pub struct Inertia<'a> {
     pub share: f64,
 }
 
+impl Inertia<'static> {
+    /// No pull.
+    pub const NONE: Self = Inertia {
+        anchor: &[],
+        share: 0.0,
+    };
+}
+
 /// What one relaxation did.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct RelaxReport {
@@ -306,35 +314,10 @@ impl RelaxModel {
     /// Relax `x` `(n, 3)` in place for `iterations` iterations. `vertex_planes` `(n,)` and
     /// `middle_planes` `(e,)` (edge order of the springs; either may be empty) are the
     /// half-spaces to stay in; each edge is held to `[lo, hi]` times its rest length.
-    /// Pinned vertices `(n,)` do not move.
-    pub fn relax(
-        &self,
-        x: &mut [DVec3],
-        vertex_planes: &[Option<Plane>],
-        middle_planes: &[Option<Plane>],
-        pinned: &[bool],
-        band: (f64, f64),
-        iterations: usize,
-    ) -> RelaxReport {
-        let still = Inertia {
-            anchor: &[],
-            share: 0.0,
-        };
-        self.relax_with(
-            x,
-            vertex_planes,
-            middle_planes,
-            pinned,
-            band,
-            iterations,
-            still,
-        )
-    }
-
-    /// [`RelaxModel::relax`] with each vertex term pulled toward `inertia.anchor` (see
-    /// [`Inertia`]).
+    /// Pinned vertices `(n,)` do not move. Each vertex term is pulled toward
+    /// `inertia.anchor` (see [`Inertia`]; [`Inertia::NONE`] for none).
     #[allow(clippy::too_many_arguments)]
-    pub fn relax_with(
+    pub fn relax(
         &self,
         x: &mut [DVec3],
         vertex_planes: &[Option<Plane>],
@@ -439,7 +422,7 @@ mod tests {
         let (x0, springs) = strip(10, 1.0);
         let model = RelaxModel::new(x0.len(), &springs, &[]).unwrap();
         let mut x = x0.clone();
-        model.relax(&mut x, &[], &[], &[], (0.7, 1.01), 20);
+        model.relax(&mut x, &[], &[], &[], (0.7, 1.01), 20, Inertia::NONE);
         for (a, b) in x.iter().zip(&x0) {
             assert!((*a - *b).length() < 1e-9, "{a} vs {b}");
         }
@@ -459,7 +442,7 @@ mod tests {
             pinned[k] = true;
         }
         let model = RelaxModel::new(n, &springs, &[]).unwrap();
-        model.relax(&mut x, &[], &[], &pinned, (0.7, 1.01), 400);
+        model.relax(&mut x, &[], &[], &pinned, (0.7, 1.01), 400, Inertia::NONE);
         let along: Vec<f64> = (0..10).map(|i| x[2 * i + 2].x - x[2 * i].x).collect();
         let mean = along.iter().sum::<f64>() / along.len() as f64;
         assert!((mean - 1.3).abs() < 1e-6, "{mean}");
@@ -483,7 +466,15 @@ mod tests {
             DVec3::new(4.4, 0.0, 0.0),
         ];
         let model = RelaxModel::new(3, &springs, &[]).unwrap();
-        model.relax(&mut x, &[], &[], &[true, false, true], (0.7, 1.0), 300);
+        model.relax(
+            &mut x,
+            &[],
+            &[],
+            &[true, false, true],
+            (0.7, 1.0),
+            300,
+            Inertia::NONE,
+        );
         let short = x[1].x - 1.0;
         let long = (x[2].x - x[1].x) / 3.0 - 1.0;
         assert!((short - 0.04).abs() < 1e-4, "{short}");
@@ -502,7 +493,7 @@ mod tests {
             anchor: &anchor,
             share: 1.0,
         };
-        model.relax_with(&mut x, &[], &[], &[], (0.7, 1.01), 200, pull);
+        model.relax(&mut x, &[], &[], &[], (0.7, 1.01), 200, pull);
         for (a, b) in x.iter().zip(&anchor) {
             assert!((*a - *b).length() < 1e-6, "{a} vs {b}");
         }
@@ -511,7 +502,7 @@ mod tests {
             anchor: &anchor,
             share: 0.0,
         };
-        model.relax_with(&mut y, &[], &[], &[], (0.7, 1.01), 200, none);
+        model.relax(&mut y, &[], &[], &[], (0.7, 1.01), 200, none);
         for (a, b) in y.iter().zip(&x0) {
             assert!((*a - *b).length() < 1e-9, "{a} vs {b}");
         }
@@ -527,7 +518,7 @@ mod tests {
         };
         let planes = vec![Some(plane); x.len()];
         let model = RelaxModel::new(x.len(), &springs, &[]).unwrap();
-        model.relax(&mut x, &planes, &[], &[], (0.7, 1.01), 200);
+        model.relax(&mut x, &planes, &[], &[], (0.7, 1.01), 200, Inertia::NONE);
         for p in &x {
             assert!(p.z > 0.5 - 1e-3, "{p}");
         }
@@ -575,7 +566,7 @@ mod tests {
             let pinned: Vec<bool> = (0..k * k)
                 .map(|v| v / k == 0 || v / k == k - 1 || v % k == 0 || v % k == k - 1)
                 .collect();
-            model.relax(&mut x, &[], &[], &pinned, (0.7, 1.1), 200);
+            model.relax(&mut x, &[], &[], &pinned, (0.7, 1.1), 200, Inertia::NONE);
             x[centre].z
         };
         let without = height(&[]);

@@ -25,69 +25,21 @@ fn opts() -> DrapeOptions {
     }
 }
 
-#[test]
-fn hanging_chain_reaches_static_elongation() {
-    let n = 8;
-    let (l0, k, area, density, g) = (0.05, 20.0, 0.01, 0.2, 9.81);
-    let springs: Vec<([u32; 2], f64, u8)> = (0..n - 1)
-        .map(|i| ([i as u32, i as u32 + 1], l0, 0))
-        .collect();
-    let mut model = DrapeModel::from_springs(vec![area; n], &springs);
-    let mut x: Vec<DVec3> = (0..n)
-        .map(|i| DVec3::new(0.0, -(i as f64) * l0, 0.0))
-        .collect();
-    let mut v = vec![DVec3::ZERO; n];
-    let mut pinned = vec![false; n];
-    pinned[0] = true;
-    let o = DrapeOptions {
-        steps: 3000,
-        dt: 0.01,
-        density,
-        stretch_stiffness: k,
-        damping: 0.05,
-        gravity: [0.0, -g, 0.0],
-        cg_iterations: 200,
-        cg_tolerance: 1e-12,
-        ..opts()
-    };
-    let mut hints = vec![0; n];
-    drape(
-        &mut model,
-        &far_body(),
-        &mut x,
-        &mut v,
-        &mut hints,
-        &pinned,
-        0.002,
-        10.0,
-        &o,
-    );
-    let m = area * density;
-    for j in 0..n - 1 {
-        let below = (n - 1 - j) as f64;
-        let expect = l0 + below * m * g / k;
-        let l = (x[j + 1] - x[j]).length();
-        assert!((l - expect).abs() < 1e-6, "spring {j}: {l} vs {expect}");
-    }
-}
+/// Vertex area (m²), fabric density (kg/m²), gravity (m/s²) and stretch stiffness (N/m)
+/// of the hanging chains.
+const AREA: f64 = 0.01;
+const DENSITY: f64 = 0.2;
+const G: f64 = 9.81;
+const K: f64 = 20.0;
 
-#[test]
-fn springs_of_different_lengths_stretch_as_one_material() {
-    // Rest lengths alternate l0 and 3 l0: each spring's stiffness is k L̄ / L_e, so under
-    // the tension T of the masses below, every spring takes the strain T / (k L̄).
-    let n = 7;
-    let (l0, k, area, density, g) = (0.04, 20.0, 0.01, 0.2, 9.81);
-    let rest: Vec<f64> = (0..n - 1)
-        .map(|i| if i % 2 == 0 { l0 } else { 3.0 * l0 })
-        .collect();
-    let mean = rest.iter().sum::<f64>() / rest.len() as f64;
+/// Hang a vertical chain with springs of rest lengths `rest` from its top vertex until it
+/// is static; returns the positions `(n, 3)` and the model.
+fn hang(rest: &[f64]) -> (Vec<DVec3>, DrapeModel) {
+    let n = rest.len() + 1;
     let springs: Vec<([u32; 2], f64, u8)> = (0..n - 1)
         .map(|i| ([i as u32, i as u32 + 1], rest[i], 0))
         .collect();
-    let mut model = DrapeModel::from_springs(vec![area; n], &springs);
-    for (s, &l) in model.springs.iter().zip(&rest) {
-        assert!((s.stiffness_scale * l - mean).abs() < 1e-12);
-    }
+    let mut model = DrapeModel::from_springs(vec![AREA; n], &springs);
     let mut x = vec![DVec3::ZERO; n];
     for i in 1..n {
         x[i] = x[i - 1] - DVec3::Y * rest[i - 1];
@@ -98,10 +50,10 @@ fn springs_of_different_lengths_stretch_as_one_material() {
     let o = DrapeOptions {
         steps: 3000,
         dt: 0.01,
-        density,
-        stretch_stiffness: k,
+        density: DENSITY,
+        stretch_stiffness: K,
         damping: 0.05,
-        gravity: [0.0, -g, 0.0],
+        gravity: [0.0, -G, 0.0],
         cg_iterations: 200,
         cg_tolerance: 1e-12,
         ..opts()
@@ -118,11 +70,40 @@ fn springs_of_different_lengths_stretch_as_one_material() {
         10.0,
         &o,
     );
-    let m = area * density;
+    (x, model)
+}
+
+#[test]
+fn hanging_chain_reaches_static_elongation() {
+    let (n, l0) = (8, 0.05);
+    let (x, _) = hang(&vec![l0; n - 1]);
+    let m = AREA * DENSITY;
+    for j in 0..n - 1 {
+        let below = (n - 1 - j) as f64;
+        let expect = l0 + below * m * G / K;
+        let l = (x[j + 1] - x[j]).length();
+        assert!((l - expect).abs() < 1e-6, "spring {j}: {l} vs {expect}");
+    }
+}
+
+#[test]
+fn springs_of_different_lengths_stretch_as_one_material() {
+    // Rest lengths alternate l0 and 3 l0: each spring's stiffness is k L̄ / L_e, so under
+    // the tension T of the masses below, every spring takes the strain T / (k L̄).
+    let (n, l0) = (7, 0.04);
+    let rest: Vec<f64> = (0..n - 1)
+        .map(|i| if i % 2 == 0 { l0 } else { 3.0 * l0 })
+        .collect();
+    let mean = rest.iter().sum::<f64>() / rest.len() as f64;
+    let (x, model) = hang(&rest);
+    for (s, &l) in model.springs.iter().zip(&rest) {
+        assert!((s.stiffness_scale * l - mean).abs() < 1e-12);
+    }
+    let m = AREA * DENSITY;
     for j in 0..n - 1 {
         let below = (n - 1 - j) as f64;
         let strain = (x[j + 1] - x[j]).length() / rest[j] - 1.0;
-        let expect = below * m * g / (k * mean);
+        let expect = below * m * G / (K * mean);
         assert!(
             (strain - expect).abs() < 1e-6,
             "spring {j}: {strain} vs {expect}"
