@@ -193,3 +193,25 @@ def test_drape_strain_relaxation_spreads_the_stretch(bindings, body, garment) ->
     assert relaxed["stretch_p99"] < 0.9 * plain["stretch_p99"]
     assert relaxed["stretch_max"] < plain["stretch_max"]
     assert relaxed["crossing_edge_share"] <= 0.002
+
+
+@pytest.mark.parametrize("body,garment,poses,most", [
+    ("female", "female_sportsuit01", ["fight02"], 0),
+    ("male", "male_casualsuit03", ["standing02", "fly01"], 1),
+])
+def test_last_recovery_leaves_few_edges_through_the_body(body: str, garment: str,
+                                                         poses: list[str], most: int) -> None:
+    # Regression (benchmark issue: penetration-free where the peers are not): these three
+    # poses kept 2, 1 and 1 edges through the body, dragged in by the last vertex recovery;
+    # the guarded push after it leaves 0, 0 and 1.
+    base = SHARED / "makehuman" / body
+    if not base.exists():
+        pytest.skip("shared assets absent (set REDRESS_SHARED_ASSETS)")
+    binding = redress.bind(base / "garments" / f"{garment}.obj", base / "body" / "rest.obj")
+    total = 0
+    for pose in poses:
+        r = binding.dress(base / "poses" / f"{pose}.obj")
+        q = figures(r, np.load(base / "poses" / f"{pose}_selfcontact.npy"))
+        assert q["inside"] == 0
+        total += q["crossing_edges"]
+    assert total <= most

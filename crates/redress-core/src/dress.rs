@@ -741,16 +741,8 @@ impl Rounds<'_> {
     ) -> usize {
         let (col, opt, springs) = (self.col, self.opt, &self.binding.working);
         let s = col.count();
-        let mut list: Vec<[u32; 2]> = springs
-            .edges
-            .iter()
-            .filter(|e| {
-                x[e[0] as usize] != before[e[0] as usize]
-                    || x[e[1] as usize] != before[e[1] as usize]
-            })
-            .copied()
-            .chain(suspects)
-            .collect();
+        let mut list = edges_at_moved(&springs.edges, x, before);
+        list.extend(suspects);
         list.sort_unstable();
         list.dedup();
         if list.is_empty() {
@@ -771,10 +763,57 @@ impl Rounds<'_> {
                 }
             });
         }
+        let at_recover = x.to_vec();
         let (c, after) =
             recover_vertices_from(col, x, hints, pinned, opt.clearance, self.pin, found);
         *hits = after;
+        self.guarded_pushes(x, hints, pinned, &at_recover, hits, report);
         c.vertices
+    }
+
+    /// The edges at the vertices the last recovery moved, which it may have dragged
+    /// through the body again, get one more push, undone for any vertex it takes within
+    /// half the clearance of the body (so no vertex recovery has to follow it). Measured on
+    /// the 20 shared cases (and with the clearance 1e-5 m larger): edges crossing the body
+    /// outside self-contact 4 → 1 (5 → 1) in all, 19 of 20 cases free of them; stretch p99
+    /// mean 0.163 → 0.165. `before` `(n, 3)` is `x` before that recovery; `hits` are
+    /// updated for the vertices the push moved.
+    fn guarded_pushes(
+        &self,
+        x: &mut [DVec3],
+        hints: &[u32],
+        pinned: &[bool],
+        before: &[DVec3],
+        hits: &mut [SignedHit],
+        report: &mut DressReport,
+    ) {
+        let (col, opt, springs) = (self.col, self.opt, &self.binding.working);
+        let s = col.count();
+        let list = edges_at_moved(&springs.edges, x, before);
+        if list.is_empty() {
+            return;
+        }
+        let prev = x.to_vec();
+        let d: Vec<f64> = vec![0.0; x.len()];
+        report.recovered_edges +=
+            recover_edge_list(col.body, x, &list, &d, pinned, opt.edge_clearance()).len();
+        let moved: Vec<usize> = (0..x.len()).filter(|&i| x[i] != prev[i]).collect();
+        let fresh: Vec<(usize, SignedHit)> = moved
+            .par_iter()
+            .map(|&i| {
+                (
+                    i,
+                    col.closest(x[i], &hints[i * s..(i + 1) * s], opt.clearance),
+                )
+            })
+            .collect();
+        for (i, h) in fresh {
+            if h.distance < opt.clearance * 0.5 {
+                x[i] = prev[i];
+            } else {
+                hits[i] = h;
+            }
+        }
     }
 
     /// Over layers, after the last vertex recovery: its pushes out of a layer can drag
@@ -860,4 +899,13 @@ fn check_options(o: &DressOptions) -> Result<()> {
         return bad(format!("inertia must be in [0, 1], got {}", o.inertia));
     }
     o.drape.check()
+}
+
+/// The edges of `edges` with an end that `x` moved away from `before` (both `(n, 3)`).
+fn edges_at_moved(edges: &[[u32; 2]], x: &[DVec3], before: &[DVec3]) -> Vec<[u32; 2]> {
+    edges
+        .iter()
+        .filter(|e| e.iter().any(|&v| x[v as usize] != before[v as usize]))
+        .copied()
+        .collect()
 }
