@@ -248,7 +248,7 @@ class Binding:
         All measured in ``bench/SEQUENCE.md`` on the 8 shared sequences: without inertia
         the garment slipped up to 8 mm over a shoulder in one frame (worst frame of the
         temporal measure 5.85 mm on male_casualsuit03 × run01); inertia 0.15 with 15
-        relaxation iterations keeps every sequence under 4.7 mm with warm frames 2.3–2.8×
+        relaxation iterations keeps every sequence under 4.7 mm with warm frames 2.2–3.1×
         faster than cold ones (0.1 with 25 iterations: 4.6 mm but four sequences under 2×;
         0.1 with 15: 4.95 mm), at the price of a stretch p99 up to ~0.07 above a cold dress
         of the same frame (the garment keeps to where the last frame put it). Yields one
