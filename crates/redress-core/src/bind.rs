@@ -206,14 +206,15 @@ impl Binding {
         let mut pinned = vec![false; x.len()];
         let stay: Vec<DVec3> = x.to_vec();
         let keep = |i: usize| stay[i];
+        let mut hits = Vec::new();
         for _ in 0..REST_LAYER_PUSHES {
             recover_vertices_in(col, x, hints, &mut pinned, c, &keep);
-            if col.hits(x, hints, 0.0).iter().all(|h| h.distance >= 0.0) {
+            hits = col.hits(x, hints, 0.0);
+            if hits.iter().all(|h| h.distance >= 0.0) {
                 break;
             }
         }
-        col.hits(x, hints, 0.0)
-            .iter()
+        hits.iter()
             .zip(&pinned)
             .filter(|(h, &p)| !p && h.distance < 0.0)
             .count()

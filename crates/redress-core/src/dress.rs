@@ -58,9 +58,11 @@ pub struct DressOptions {
 /// relaxation keeps edge middles at. Keeping a coarse garment's long edges a full
 /// clearance out over a convex limb lifts their ends by the chord's sagitta plus the
 /// clearance and stretches the short edges around them; vertices keep the full clearance.
-/// Measured on the 20 shared cases (and again with the clearance 1e-5 m larger): stretch
-/// p99 mean 0.186 / 0.186 at 1, 0.175 / 0.175 at 0.5, 0.171 / 0.171 at 0.25; edges crossing
-/// the body outside self-contact, in all, 5 / 6, 5 / 4 and 11 / 11.
+/// Measured on the 20 shared cases (and again with the clearance 1e-5 m larger), with the
+/// relaxation's half-space weights then at 5 / 5 (see
+/// [`crate::strain_relax::VERTEX_WEIGHT`]): stretch p99 mean 0.186 / 0.186 at 1,
+/// 0.175 / 0.175 at 0.5, 0.171 / 0.171 at 0.25; edges crossing the body outside
+/// self-contact, in all, 5 / 6, 5 / 4 and 11 / 11.
 pub const EDGE_CLEARANCE_SHARE: f64 = 0.5;
 
 impl DressOptions {

@@ -218,17 +218,15 @@ impl RelaxModel {
             return Err(bad("garment edges have no length".into()));
         }
         let (vertex_weight, middle_weight) = (VERTEX_WEIGHT * mean, MIDDLE_WEIGHT * mean);
+        if let Some(e) = springs
+            .edges
+            .iter()
+            .find(|e| e[0] as usize >= n || e[1] as usize >= n || e[0] == e[1])
         {
-            if let Some(e) = springs
-                .edges
-                .iter()
-                .find(|e| e[0] as usize >= n || e[1] as usize >= n || e[0] == e[1])
-            {
-                return Err(bad(format!(
-                    "edge ({}, {}) is not a pair of {n} vertices",
-                    e[0], e[1]
-                )));
-            }
+            return Err(bad(format!(
+                "edge ({}, {}) is not a pair of {n} vertices",
+                e[0], e[1]
+            )));
         }
         let mut pairs: Vec<[u32; 2]> = springs.edges.clone();
         let (offsets, nbrs) = symmetric_pattern(n, &springs.edges);
