@@ -235,6 +235,16 @@ pub fn recover_edge_list(
 /// front that passes through a fold is pushed out like a body crossing. `hits` `(n, S)`
 /// are the vertices' hits on every surface (from [`Colliders::all_hits`], to skip edges
 /// that cannot cross).
+///
+/// No push moves a vertex toward the body (against the outward normal of its own closest
+/// body point), nor an edge against the mean of its ends' ones: a layer folded in a pose
+/// turns a fold's under sheet toward the body, and its one-sided side then sends the outer
+/// layer down under the inner one (traced on the female pair × standing02: armpit vertices
+/// pushed from 5 mm to 0.3 mm off the body, behind the inner layer). Measured on the shared
+/// layered pairs × 5 poses (and again with the clearance 1e-5 m larger): outer edges
+/// crossing the inner layer outside self-contact, mean 0.149% → 0.099% (0.176% → 0.125%),
+/// poses at most 0.1%: 5 → 6 of 10 (6 → 7); the outer layer's stretch p99 mean 0.580 →
+/// 0.545 (→ 0.535).
 pub fn recover_layer_edges(
     col: Colliders<'_>,
     x: &mut [DVec3],
@@ -294,8 +304,9 @@ pub fn recover_layer_edge_list(
                         .fold((1.0f64, 0.0f64), |(lo, hi), &(t, _)| (lo.min(t), hi.max(t)));
                     let mid = a + d * (0.5 * (lo + hi));
                     let h = col.closest_on(k, mid, Some(buf[0].1));
-                    if h.distance < clearance {
-                        let p = h.hit.point + h.normal * clearance - mid;
+                    let p = h.hit.point + h.normal * clearance - mid;
+                    let outward = hits[i * s].normal + hits[j * s].normal;
+                    if h.distance < clearance && p.dot(outward) >= 0.0 {
                         out = [
                             (!pinned[i]).then_some((i as u32, p)),
                             (!pinned[j]).then_some((j as u32, p)),
@@ -314,6 +325,9 @@ pub fn recover_layer_edge_list(
             pushed.push(k);
         }
         for (v, d) in p.into_iter().flatten() {
+            if d.dot(hits[v as usize * s].normal) < 0.0 {
+                continue;
+            }
             acc[v as usize].0 += d;
             acc[v as usize].1 += 1;
         }

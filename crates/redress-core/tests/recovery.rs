@@ -90,6 +90,51 @@ fn layer_push_moves_the_end_behind_along_the_normal() {
 }
 
 #[test]
+fn layer_push_never_moves_a_vertex_toward_the_body() {
+    // Regression (layers issue, female pair × standing02): where the inner layer folds, its
+    // under sheet faces the body, and the one-sided side against it sent outer vertices
+    // down under the inner layer. The same flat layer as above, wound to face the body
+    // (−z): the end nearer the body is "in front" of it, and the push would take the far
+    // end down toward the body; it is refused, and both ends stay where they are.
+    use redress_core::collider::Colliders;
+    use redress_core::recover::recover_layer_edge_list;
+    let body = Surface::new(sphere(DVec3::new(0.0, 0.0, -1.0), 0.5, 12, 16));
+    let layer = TriMesh::new(
+        vec![
+            DVec3::new(-1.0, -1.0, 0.0),
+            DVec3::new(1.0, -1.0, 0.0),
+            DVec3::new(1.0, 1.0, 0.0),
+            DVec3::new(-1.0, 1.0, 0.0),
+        ],
+        vec![[0, 2, 1], [0, 3, 2]],
+        "layer",
+    )
+    .unwrap();
+    let layers = vec![Surface::new(layer)];
+    let col = Colliders::new(&body, &layers);
+    let (near, far) = (DVec3::new(0.1, 0.2, -0.01), DVec3::new(0.12, 0.2, 0.01));
+    for edge in [[0u32, 1], [1, 0]] {
+        let mut x = vec![near, far];
+        let mut hints = vec![0u32; 2 * col.count()];
+        let hits = col.all_hits(&x, &mut hints);
+        let before: Vec<f64> = x
+            .iter()
+            .map(|&p| body.signed_closest(p, None).distance)
+            .collect();
+        recover_layer_edge_list(col, &mut x, &[edge], &hits, &[false; 2], 0.002);
+        for (k, &p) in x.iter().enumerate() {
+            let d = body.signed_closest(p, None).distance;
+            assert!(
+                d >= before[k] - 1e-12,
+                "vertex {k} moved toward the body: {} -> {d}",
+                before[k]
+            );
+        }
+        assert_eq!(x, vec![near, far], "edge {edge:?}: nothing moves");
+    }
+}
+
+#[test]
 fn hits_at_edge_ends_match_the_full_search() {
     use redress_core::collider::Colliders;
     let body = Surface::new(sphere(DVec3::ZERO, 0.3, 16, 24));
