@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: all build demo test test-rust test-python lint bench bench-quick clean
+.PHONY: all build demo test test-rust test-python lint bench bench-quick bench-sequence bench-layers clean
 
 all: build
 
@@ -39,6 +39,13 @@ bench: build
 
 bench-quick: build
 	$(PY) bench/run.py --quick
+
+# Shared assets only (../shared/assets or REDRESS_SHARED_ASSETS): bench/SEQUENCE.md, bench/LAYERS.md.
+bench-sequence: build
+	$(PY) bench/sequence.py
+
+bench-layers: build
+	$(PY) bench/layers.py
 
 clean:
 	rm -rf target out $(VENV)

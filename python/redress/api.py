@@ -93,7 +93,9 @@ class DressResult:
         Milliseconds per stage (``conform``, ``position_adjust``, ``recovery``, ``drape``)
         and ``total``, measured in-process.
     report : dict
-        Quality figures: ``inside`` (vertices inside the posed body, pinched excluded),
+        Quality figures: ``inside`` (vertices inside the posed body, pinched excluded;
+        over layers, inside the body or behind a layer), ``inside_body`` (the body alone),
+        ``crossing_layer_edges`` (edges through a layer beneath; 0 without layers),
         ``pinched``, ``stretch_p99``, ``stretch_max``, ``adjust_residual`` and more.
     body_vertices : (nb, 3) float64
         The posed body the garment was dressed on.

@@ -109,29 +109,22 @@ class LayeredBinding:
             if k > 0:
                 opts["clearance"] = max(options.get("clearance", 0.002), self.layer_clearance)
             r = b._dress(body, opts, None, layers=[x.vertices for x in results])
-            r.report["layer"] = self._layer_figures(k, r, body, results)
+            r.report["layer"] = self._layer_figures(k, r)
             results.append(r)
         return results
 
-    def _layer_figures(self, k: int, r: DressResult, body: np.ndarray,
-                       inner: list[DressResult]) -> dict[str, Any]:
-        f = self.body_rest.faces
-        d, _, _ = _call(_core.signed_distance, body, f, r.vertices)
-        crossing = 0
-        if inner:
-            inner_mesh = _stack([(x.vertices, x.faces) for x in inner])
-            e = r.binding.edges
-            hit = _call(_core.segments_cross, inner_mesh.vertices, inner_mesh.faces,
-                        np.ascontiguousarray(r.vertices[e[:, 0]]),
-                        np.ascontiguousarray(r.vertices[e[:, 1]]))
-            crossing = int(hit.sum())
+    @staticmethod
+    def _layer_figures(k: int, r: DressResult) -> dict[str, Any]:
+        # The core counts these on the posed surfaces it already holds (rebuilding a body
+        # and a layer hierarchy here cost ~10% of a two-layer dress).
+        rep = r.report
         return {
             "index": k,
-            "inside_body": int(((d < 0) & ~r.pinched).sum()),
+            "inside_body": int(rep["inside_body"]),
             "pinched": int(r.pinched.sum()),
-            "crossing_inner_edges": crossing,
-            "stretch_p99": float(r.report["stretch_p99"]),
-            "stretch_max": float(r.report["stretch_max"]),
+            "crossing_inner_edges": int(rep["crossing_layer_edges"]),
+            "stretch_p99": float(rep["stretch_p99"]),
+            "stretch_max": float(rep["stretch_max"]),
         }
 
 

@@ -74,6 +74,28 @@ def test_concentric_cylinders_on_a_bent_tube_do_not_cross() -> None:
     assert r_out.report["layer"]["crossing_inner_edges"] == 0
 
 
+def test_layer_figures_match_a_brute_force_count() -> None:
+    # The core counts the layer figures on its own posed surfaces; check them against a
+    # fresh test of every edge and vertex, on a dress that leaves many crossings: an outer
+    # tube of another tessellation on the inner one's radius, no rest repair, no edge
+    # recovery.
+    body_v, body_f = _tube(0.05, 0.6, 60, 40)
+    inner = _tube(0.056, 0.3, 24, 32, y0=0.15, closed=False)
+    outer = _tube(0.0562, 0.3, 13, 20, y0=0.151, closed=False)
+    layers = bind_layers([inner, outer], (body_v, body_f), layer_clearance=0.0, repair=False)
+    posed = _bend(body_v, 0.6, 2 * np.pi / 3)
+    r_in, r_out = layers.dress(posed, rounds=0, drape_steps=0, edge_recovery=False,
+                               clearance=0.0, relax_iterations=0)
+    expected = _crossing(r_out.vertices, r_out.binding.edges, r_in.vertices, inner[1])
+    assert expected > 100
+    assert r_out.report["crossing_layer_edges"] == expected
+    assert r_out.report["layer"]["crossing_inner_edges"] == expected
+    for r in (r_in, r_out):
+        d, _, _ = _core.signed_distance(posed, body_f, r.vertices)
+        assert r.report["inside_body"] == int(((d < 0) & ~r.pinched).sum())
+    assert r_in.report["crossing_layer_edges"] == 0
+
+
 def test_swapped_order_is_repaired_at_rest() -> None:
     body_v, body_f = _tube(0.05, 0.6, 60, 40)
     big = _tube(0.062, 0.3, 20, 28, y0=0.15, closed=False)

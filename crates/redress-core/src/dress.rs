@@ -98,6 +98,11 @@ pub struct DressReport {
     pub inside: usize,
     /// Vertices pinched between overlapping body parts.
     pub pinched: usize,
+    /// Over layers, the vertices inside the posed body alone (pseudo-normal sign), pinched
+    /// ones excluded (`inside` then also counts vertices behind a layer); else `inside`.
+    pub inside_body: usize,
+    /// Over layers, the garment edges that cross a layer beneath (0 without layers).
+    pub crossing_layer_edges: usize,
     /// 99th percentile of edge stretch `max(l / l0 − 1, 0)`.
     pub stretch_p99: f64,
     /// Largest edge stretch.
@@ -405,6 +410,12 @@ impl Binding {
             .zip(&pinned)
             .filter(|(h, &p)| !p && h.distance < 0.0)
             .count();
+        report.inside_body = report.inside;
+        if col.count() > 1 {
+            let (inside, crossing) = layer_figures(col, &x, hints, &self.springs.edges, &pinned);
+            report.inside_body = inside;
+            report.crossing_layer_edges = crossing;
+        }
         report.min_distance = hits
             .iter()
             .zip(&pinned)
@@ -855,6 +866,32 @@ impl Rounds<'_> {
         }
         c.vertices
     }
+}
+
+/// Over layers: `(vertices inside the body alone, edges crossing any layer)`, pinched
+/// vertices left out of the first; `hints` `(n, S)` as in [`Colliders::hits`].
+fn layer_figures(
+    col: Colliders<'_>,
+    x: &[DVec3],
+    hints: &[u32],
+    edges: &[[u32; 2]],
+    pinned: &[bool],
+) -> (usize, usize) {
+    let s = col.count();
+    let inside = (0..x.len())
+        .into_par_iter()
+        .filter(|&i| !pinned[i] && col.body.signed_closest(x[i], Some(hints[i * s])).distance < 0.0)
+        .count();
+    let crossing = edges
+        .par_iter()
+        .filter(|e| {
+            let (a, b) = (x[e[0] as usize], x[e[1] as usize]);
+            col.layers
+                .iter()
+                .any(|l| l.bvh.segment_crosses(&l.mesh, a, b))
+        })
+        .count();
+    (inside, crossing)
 }
 
 fn ms(t: Instant) -> f64 {

@@ -253,6 +253,8 @@ fn report_dict<'py>(py: Python<'py>, out: &core::DressOutput) -> PyResult<Bound<
     let r = &out.report;
     let d = PyDict::new(py);
     d.set_item("inside", r.inside)?;
+    d.set_item("inside_body", r.inside_body)?;
+    d.set_item("crossing_layer_edges", r.crossing_layer_edges)?;
     d.set_item("pinched", r.pinched)?;
     d.set_item("stretch_p99", r.stretch_p99)?;
     d.set_item("stretch_max", r.stretch_max)?;

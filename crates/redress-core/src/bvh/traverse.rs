@@ -87,16 +87,39 @@ impl Bvh {
     /// `mesh` (Möller–Trumbore), unsorted.
     pub fn segment_hits(&self, mesh: &TriMesh, a: DVec3, b: DVec3, out: &mut Vec<f64>) {
         out.clear();
-        self.segment_visit(mesh, a, b, |s, _| out.push(s));
+        self.segment_visit(mesh, a, b, |s, _| {
+            out.push(s);
+            true
+        });
     }
 
     /// Every crossing `(s, triangle)` of segment `a → b` with `mesh`, unsorted.
     pub fn segment_hits_tri(&self, mesh: &TriMesh, a: DVec3, b: DVec3, out: &mut Vec<(f64, u32)>) {
         out.clear();
-        self.segment_visit(mesh, a, b, |s, t| out.push((s, t)));
+        self.segment_visit(mesh, a, b, |s, t| {
+            out.push((s, t));
+            true
+        });
     }
 
-    fn segment_visit(&self, mesh: &TriMesh, a: DVec3, b: DVec3, mut f: impl FnMut(f64, u32)) {
+    /// Whether segment `a → b` crosses any triangle of `mesh` (stops at the first).
+    pub fn segment_crosses(&self, mesh: &TriMesh, a: DVec3, b: DVec3) -> bool {
+        let mut any = false;
+        self.segment_visit(mesh, a, b, |_, _| {
+            any = true;
+            false
+        });
+        any
+    }
+
+    /// Calls `f(s, triangle)` at every crossing until it returns `false`.
+    fn segment_visit(
+        &self,
+        mesh: &TriMesh,
+        a: DVec3,
+        b: DVec3,
+        mut f: impl FnMut(f64, u32) -> bool,
+    ) {
         let d = b - a;
         let inv = DVec3::ONE / d;
         let mut stack: [u32; 64] = [0; 64];
@@ -113,7 +136,9 @@ impl Bvh {
                 for &t in &self.prims[s..s + node.count as usize] {
                     let [p0, p1, p2] = mesh.corners(t as usize);
                     if let Some(s) = segment_triangle(a, d, p0, p1, p2) {
-                        f(s, t);
+                        if !f(s, t) {
+                            return;
+                        }
                     }
                 }
             } else if sp < 63 {

@@ -1,0 +1,245 @@
+"""Multi-layer benchmark: layered garments and the pieces of one mesh on the shared poses.
+
+Reads ``../shared/assets`` (or ``REDRESS_SHARED_ASSETS``) and fails with a message when it is
+absent. For the layered pairs of the layers issue (``female_sportsuit01`` under
+``female_casualsuit01``, ``male_casualsuit03`` under ``male_casualsuit01``) in every shared
+pose it measures
+
+(a) the share of the outer layer's edges that cross the inner layer's triangles outside the
+    body's self-contact zones (an edge is in the zone when either end's closest posed body
+    triangle touches a ``<pose>_selfcontact.npy`` vertex, as in :mod:`redress.quality`);
+    target at most 0.1%;
+(b) per layer, the single-garment figures (:func:`redress.quality.figures_for_vertices`,
+    exact winding-number inside test): inside count and body-crossing edges outside
+    self-contact, stretch p99 and max, cusp share;
+(c) the median total time of the layered dress against the sum of the medians of the two
+    garments dressed alone (each bound on its own): the issue's "no more than about N times
+    one layer", checked as a ratio of at most ``COST_TARGET``;
+(d) the rest repair of each layer (vertices moved, largest move, inside after).
+
+For every shared garment with several connected pieces (:func:`redress.layers.bind_pieces`)
+it measures (a) between each piece and the pieces under it.
+
+Writes ``bench/layers_results.json`` and ``bench/LAYERS.md``; ``--quick``: one pair, one pose.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "bench"))
+
+from common import SHARED, SHARED_POSES, load  # noqa: E402
+
+ROOT = SHARED / "makehuman"
+PAIRS = {"female": ("female_sportsuit01", "female_casualsuit01"),
+         "male": ("male_casualsuit03", "male_casualsuit01")}
+CROSSING_TARGET = 0.001
+#: "About N times one layer": the layered dress within this factor of the N single dresses.
+COST_TARGET = 1.2
+RUNS = 3
+
+
+def _zone_edges(x: np.ndarray, edges: np.ndarray, bv: np.ndarray, bf: np.ndarray,
+                mask: np.ndarray) -> np.ndarray:
+    from redress.quality import signed_distance
+
+    _, tri, _ = signed_distance(bv, bf, x)
+    zone = mask[bf[tri]].any(axis=1)
+    return zone[edges[:, 0]] | zone[edges[:, 1]]
+
+
+def crossing_share(outer, inners, bv, bf, mask) -> tuple[int, float]:
+    """Edges of ``outer`` (a DressResult) through any of ``inners`` outside self-contact."""
+    from redress import _core
+
+    x, e = outer.vertices, outer.binding.edges
+    a, b = np.ascontiguousarray(x[e[:, 0]]), np.ascontiguousarray(x[e[:, 1]])
+    cross = np.zeros(len(e), dtype=bool)
+    for r in inners:
+        cross |= np.asarray(_core.segments_cross(r.vertices, r.faces, a, b))
+    cross &= ~_zone_edges(x, e, bv, bf, mask)
+    return int(cross.sum()), float(cross.sum() / max(len(e), 1))
+
+
+def _median_ms(fn) -> float:
+    ts = []
+    for _ in range(RUNS):
+        t = time.perf_counter()
+        fn()
+        ts.append(1e3 * (time.perf_counter() - t))
+    return float(np.median(ts))
+
+
+def run_pair(body: str, poses: list[str]) -> dict:
+    import redress
+    from redress.layers import bind_layers
+    from redress.quality import figures_for_vertices
+
+    root = ROOT / body
+    rest = load(root / "body" / "rest.obj")
+    names = PAIRS[body]
+    garments = [load(root / "garments" / f"{g}.obj") for g in names]
+    layered = bind_layers(garments, rest)
+    singles = [redress.bind(g, rest) for g in garments]
+    rows = []
+    for pose in poses:
+        bv, bf = load(root / "poses" / f"{pose}.obj")
+        mask = np.load(root / "poses" / f"{pose}_selfcontact.npy")
+        results = layered.dress(bv)
+        count, share = crossing_share(results[1], results[:1], bv, bf, mask)
+        per_layer = []
+        for name, r in zip(names, results):
+            q = figures_for_vertices(r.vertices, r.binding, bv, bf, mask, pinched=r.pinched)
+            per_layer.append({"garment": name, **{k: q[k] for k in (
+                "inside", "crossing_edges", "stretch_p99", "stretch_max", "cusp_share")}})
+        t_layered = _median_ms(lambda bv=bv: layered.dress(bv))
+        t_single = [_median_ms(lambda b=b, bv=bv: b.dress(bv)) for b in singles]
+        rows.append({
+            "pose": pose, "crossing_edges": count, "crossing_share": share,
+            "met": share <= CROSSING_TARGET, "layers": per_layer,
+            "layered_ms": t_layered, "single_ms": t_single,
+            "ratio_to_singles": t_layered / sum(t_single),
+        })
+        print(f"{body} x {pose}: outer edges through the inner {100 * share:.3f}% "
+              f"({count}), layered {t_layered:.0f} ms vs singles {sum(t_single):.0f} ms",
+              flush=True)
+    return {"body": body, "garments": list(names), "rest_repair": layered.repair_reports,
+            "poses": rows}
+
+
+def run_pieces(poses: list[str]) -> list[dict]:
+    import redress
+    from redress.layers import bind_pieces, connected_pieces
+
+    out = []
+    for body in PAIRS:
+        root = ROOT / body
+        rest = load(root / "body" / "rest.obj")
+        for path in sorted((root / "garments").glob("*.obj")):
+            mesh = redress.read_mesh(path)
+            n_pieces = int(connected_pieces(mesh.faces, len(mesh.vertices)).max()) + 1
+            if n_pieces < 2:
+                continue
+            pieces = bind_pieces(mesh, rest)
+            rows = []
+            for pose in poses:
+                bv, bf = load(root / "poses" / f"{pose}.obj")
+                mask = np.load(root / "poses" / f"{pose}_selfcontact.npy")
+                rs = pieces.layers.dress(bv)
+                counts = [crossing_share(rs[k], rs[:k], bv, bf, mask)[0] for k in range(1, len(rs))]
+                edges = sum(len(r.binding.edges) for r in rs[1:])
+                share = sum(counts) / max(edges, 1)
+                rows.append({"pose": pose, "crossing_edges": int(sum(counts)),
+                             "crossing_share": share, "met": share <= CROSSING_TARGET})
+            print(f"{path.stem} ({n_pieces} pieces): worst "
+                  f"{100 * max(r['crossing_share'] for r in rows):.3f}%", flush=True)
+            out.append({"garment": path.stem, "pieces": n_pieces, "order": pieces.order,
+                        "poses": rows})
+    return out
+
+
+def write_markdown(path: Path, data: dict) -> None:
+    from redress.io.atomic import atomic_write
+
+    pairs, pieces = data["pairs"], data["pieces"]
+    rows = [r for p in pairs for r in p["poses"]] + [r for g in pieces for r in g["poses"]]
+    met = sum(r["met"] for r in rows)
+    pair_rows = [r for p in pairs for r in p["poses"]]
+    mean = float(np.mean([r["crossing_share"] for r in pair_rows])) if pair_rows else 0.0
+    ratios = [r["ratio_to_singles"] for r in pair_rows]
+    lines = [
+        "# redress multi-layer benchmark", "",
+        "Generated by `bench/layers.py`; do not edit by hand. Raw figures in",
+        "[`layers_results.json`](layers_results.json).", "",
+        f"- Machine: {data['machine']}",
+        f"- Date: {data['date']}; {RUNS} timed runs per dress (median)", "",
+        "## Acceptance targets", "",
+        "| target | measured | met |", "| --- | --- | --- |",
+        f"| outer-layer edges crossing an inner layer outside self-contact ≤ 0.1% (pairs and "
+        f"pieces, every pose) | {met}/{len(rows)} poses; pairs mean {100 * mean:.3f}%, worst "
+        f"{100 * max((r['crossing_share'] for r in rows), default=0):.3f}% | "
+        f"{'yes' if met == len(rows) else '**no**'} |",
+        f"| N layers cost about N times one layer (layered ≤ {COST_TARGET:.1f} × the sum of "
+        f"the single dresses) | ratio {min(ratios, default=0):.2f}–{max(ratios, default=0):.2f} | "
+        f"{'yes' if all(r <= COST_TARGET for r in ratios) else '**no**'} |",
+        "", "## Layered pairs", "",
+    ]
+    for p in pairs:
+        inner, outer = p["garments"]
+        lines += [f"### {inner} under {outer} ({p['body']})", "",
+                  "Rest repair: " + "; ".join(
+                      f"{g}: {r.get('moved', 0)} vertices moved, largest "
+                      f"{1000 * r.get('max_move', 0.0):.1f} mm, {r.get('inside_after', 0)} "
+                      "inside after" for g, r in zip(p["garments"], p["rest_repair"])), "",
+                  "| pose | outer edges through the inner | layer | inside | body-crossing "
+                  "edges | stretch p99 | stretch max | cusp share | layered ms | singles ms "
+                  "| ratio |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- "
+                  "| --- |"]
+        for r in p["poses"]:
+            for k, q in enumerate(r["layers"]):
+                head = (f"| {r['pose']} | {100 * r['crossing_share']:.3f}% "
+                        f"({r['crossing_edges']}) " if k == 0 else "| ″ | ″ ")
+                tail = (f"| {r['layered_ms']:.0f} | {sum(r['single_ms']):.0f} | "
+                        f"{r['ratio_to_singles']:.2f} |" if k == 0 else "| ″ | ″ | ″ |")
+                lines.append(f"{head}| {q['garment']} | {q['inside']} | {q['crossing_edges']} "
+                             f"| {q['stretch_p99']:.3f} | {q['stretch_max']:.2f} | "
+                             f"{100 * q['cusp_share']:.2f}% {tail}")
+        lines.append("")
+    lines += ["## Pieces of one mesh (`bind_pieces`)", "",
+              "| garment | pieces | order (inner → outer) | "
+              + " | ".join(SHARED_POSES) + " |",
+              "| --- | --- | --- | " + " | ".join("---" for _ in SHARED_POSES) + " |"]
+    for g in pieces:
+        by_pose = {r["pose"]: r for r in g["poses"]}
+        cells = [f"{100 * by_pose[p]['crossing_share']:.3f}%" if p in by_pose else "–"
+                 for p in SHARED_POSES]
+        lines.append(f"| {g['garment']} | {g['pieces']} | {g['order']} | " + " | ".join(cells)
+                     + " |")
+    lines.append("")
+    with atomic_write(path, "w") as fh:
+        fh.write("\n".join(lines))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="one pair in one pose, no pieces")
+    ap.add_argument("--out", default=str(REPO / "bench"), help="output folder")
+    args = ap.parse_args(argv)
+    if not ROOT.is_dir():
+        print(f"layers bench: no shared assets at {ROOT}", file=sys.stderr)
+        return 1
+    t0 = time.perf_counter()
+    poses = SHARED_POSES[:1] if args.quick else SHARED_POSES
+    bodies = list(PAIRS)[:1] if args.quick else list(PAIRS)
+    pairs = [run_pair(b, poses) for b in bodies]
+    pieces = [] if args.quick else run_pieces(poses)
+    machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores; " \
+              f"{platform.platform()}; Python {platform.python_version()}, numpy {np.__version__}"
+    data = {"quick": args.quick, "machine": machine,
+            "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "target_crossing_share": CROSSING_TARGET, "pairs": pairs, "pieces": pieces,
+            "elapsed_s": time.perf_counter() - t0}
+    from redress.io.atomic import atomic_write
+
+    out = Path(args.out)
+    with atomic_write(out / "layers_results.json", "w") as fh:
+        json.dump(data, fh, indent=1, default=float)
+    write_markdown(out / "LAYERS.md", data)
+    print(f"wrote {out / 'layers_results.json'} and {out / 'LAYERS.md'} "
+          f"({data['elapsed_s']:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
