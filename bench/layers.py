@@ -144,7 +144,7 @@ def run_pieces(poses: list[str]) -> list[dict]:
                              "crossing_share": share, "met": share <= CROSSING_TARGET})
             print(f"{path.stem} ({n_pieces} pieces): worst "
                   f"{100 * max(r['crossing_share'] for r in rows):.3f}%", flush=True)
-            out.append({"garment": path.stem, "pieces": n_pieces, "order": pieces.order,
+            out.append({"garment": path.stem, "pieces": n_pieces, "order": [int(k) for k in pieces.order],
                         "poses": rows})
     return out
 
