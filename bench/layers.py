@@ -47,7 +47,7 @@ PAIRS = {"female": ("female_sportsuit01", "female_casualsuit01"),
 CROSSING_TARGET = 0.001
 #: "About N times one layer": the layered dress within this factor of the N single dresses.
 COST_TARGET = 1.2
-RUNS = 3
+RUNS = 7
 
 
 def _zone_edges(x: np.ndarray, edges: np.ndarray, bv: np.ndarray, bf: np.ndarray,
@@ -171,7 +171,8 @@ def write_markdown(path: Path, data: dict) -> None:
         f"{100 * max((r['crossing_share'] for r in rows), default=0):.3f}% | "
         f"{'yes' if met == len(rows) else '**no**'} |",
         f"| N layers cost about N times one layer (layered ≤ {COST_TARGET:.1f} × the sum of "
-        f"the single dresses) | ratio {min(ratios, default=0):.2f}–{max(ratios, default=0):.2f} | "
+        f"the single dresses, every pose) | ratio {min(ratios, default=0):.2f}–"
+        f"{max(ratios, default=0):.2f}, median {float(np.median(ratios)) if ratios else 0:.2f} | "
         f"{'yes' if all(r <= COST_TARGET for r in ratios) else '**no**'} |",
         "", "## Layered pairs", "",
     ]
