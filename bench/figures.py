@@ -1,0 +1,92 @@
+"""Quality figures of redress on every shared garment × pose, fast (no timing loops).
+
+The tool for trying a change: one dress per case with the given options, then the figures
+of :func:`redress.quality.figures_for_vertices` (exact winding-number inside test, the
+pose's self-contact mask) per case and a summary line. About 2–3 minutes on 2 cores.
+
+    .venv/bin/python bench/figures.py                         # defaults
+    .venv/bin/python bench/figures.py --options '{"relax_iterations": 0}' --filter fly01
+    .venv/bin/python bench/figures.py --bind-options '{"clearance": 0.00201}' --json out.json
+
+Reads ``../shared/assets`` (or ``REDRESS_SHARED_ASSETS``); fails with a message without it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from common import SHARED, cases, load  # noqa: E402
+
+FIELDS = ("inside", "crossing_edges", "stretch_p99", "stretch_max", "cusp_share")
+
+
+def run(options: dict, bind_options: dict, name_filter: str = "") -> list[dict]:
+    import redress
+    from redress.quality import figures_for_vertices
+
+    shared, _ = cases(False)
+    bindings: dict[str, object] = {}
+    rows = []
+    for c in shared:
+        if name_filter and name_filter not in c.name:
+            continue
+        if c.garment not in bindings:
+            bindings[c.garment] = redress.bind(load(c.path("garment")), load(c.path("rest")),
+                                               **bind_options)
+        b = bindings[c.garment]
+        bv, bf = load(c.path("pose"))
+        t = time.perf_counter()
+        r = b.dress(bv, **options)
+        ms = 1e3 * (time.perf_counter() - t)
+        q = figures_for_vertices(r.vertices, b, bv, bf, np.load(c.path("mask")),
+                                 pinched=r.pinched)
+        row = {"case": c.name, "ms": ms, **{k: q[k] for k in FIELDS}}
+        rows.append(row)
+        print(f"{c.name:34s} p99 {row['stretch_p99']:.3f} max {row['stretch_max']:.2f} "
+              f"crossing {row['crossing_edges']} inside {row['inside']} "
+              f"cusp {100 * row['cusp_share']:.2f}% {ms:.0f} ms", flush=True)
+    return rows
+
+
+def summary(rows: list[dict]) -> str:
+    p99 = np.array([r["stretch_p99"] for r in rows])
+    cusp = np.array([r["cusp_share"] for r in rows])
+    cross = np.array([r["crossing_edges"] for r in rows])
+    return (f"SUMMARY {len(rows)} cases: stretch p99 mean {p99.mean():.4f} median "
+            f"{np.median(p99):.4f}, p99 <= 10% {(p99 <= 0.10).sum()}; crossing edges "
+            f"{cross.sum()} in all, cases free {(cross == 0).sum()}; inside "
+            f"{sum(r['inside'] for r in rows)}; cusp mean {100 * cusp.mean():.2f}% median "
+            f"{100 * np.median(cusp):.2f}%, <= 1% {(cusp <= 0.01).sum()}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--options", default="{}", help="dress options, JSON")
+    ap.add_argument("--bind-options", default="{}", help="bind options, JSON")
+    ap.add_argument("--filter", default="", help="only cases whose name contains this")
+    ap.add_argument("--json", help="also write the rows and summary here")
+    args = ap.parse_args(argv)
+    if not (SHARED / "makehuman").is_dir():
+        print(f"figures: no shared assets at {SHARED}", file=sys.stderr)
+        return 1
+    rows = run(json.loads(args.options), json.loads(args.bind_options), args.filter)
+    if not rows:
+        print("figures: no case matches", file=sys.stderr)
+        return 1
+    line = summary(rows)
+    print(line)
+    if args.json:
+        Path(args.json).write_text(json.dumps({"rows": rows, "summary": line}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
