@@ -82,7 +82,12 @@ class LayeredBinding:
         for k, g in enumerate(garments):
             # No strain relaxation in layers: relaxing the inner layer or the outer one let
             # the outer cross the inner on 5-7% of its edges (female pair × fight02)
-            # against 0.2% without.
+            # against 0.2% without. Measured again after the relaxation was reweighted (shared
+            # pairs × 5 poses, mean outer edges crossing the inner): none 0.099%, inner only
+            # 0.55%, both 0.48%. The relaxed inner slides over the body (female × fight02:
+            # bunched 17% at the shoulders) under outer vertices bound to the body there,
+            # which end up to 20 mm behind it; anchoring the outer to the body alone instead
+            # of body + inner layer is worse either way (0.15% without relaxation).
             opts = {"relax_iterations": 0, **options}
             if k > 0:
                 # Keep at least the layer clearance from inner layers (and the body clearance).
