@@ -98,7 +98,9 @@ pub struct Binding {
     /// positions); empty for a single garment.
     pub layers: Vec<Surface>,
     /// With layers: body and layers stacked into one mesh, which the distance map refers
-    /// to (an anchor may be on the body or on a layer). `None` without layers.
+    /// to (an anchor may be on the body or on a layer). `None` without layers. Measured on
+    /// the shared layered pairs × 5 poses: outer edges crossing the inner layer outside
+    /// self-contact, mean 0.099% with anchors on body + layers, 0.152% on the body alone.
     pub stacked: Option<Surface>,
     /// Garment triangles `(m, 3)`.
     pub faces: Vec<[u32; 3]>,
