@@ -166,6 +166,14 @@ size). Each size runs in its own subprocess; peak memory is that process's `VmHW
 
 {notes}
 
+## Sequences and layers
+
+Animation sequences (warm frames against cold dresses, temporal coherence, memory over 24
+vs 240 frames): [`SEQUENCE.md`](SEQUENCE.md), `make bench-sequence`. Layered garments and the
+pieces of one mesh (crossing of inner layers, per-layer figures, cost against single
+dresses): [`LAYERS.md`](LAYERS.md), `make bench-layers`. Both need the shared assets and
+are not run by `make bench`.
+
 ## Criterion benches of the hot loops
 
 `cargo bench -p redress-core --bench hot_loops` (procedural UV spheres and cylinders): BVH
