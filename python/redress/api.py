@@ -273,7 +273,7 @@ class Binding:
         vscale = float(options.pop("sequence_velocity_scale", later.pop("sequence_velocity_scale", 0.5)))
         cscale = float(options.pop("sequence_correction_scale",
                                    later.pop("sequence_correction_scale", 0.9)))
-        later["inertia"] = float(options.pop("sequence_inertia", later.pop("sequence_inertia", 0.15)))
+        later["inertia"] = float(options.pop("sequence_inertia", later.pop("sequence_inertia", 0.08)))
         prev: DressResult | None = None
         for k, frame in enumerate(frames):
             body = self._body(frame)

@@ -48,10 +48,17 @@ pub struct BindOptions {
     pub repair_iterations: usize,
     /// Spring threshold used by the repair's position adjustment.
     pub threshold: f64,
-    /// Strain-relaxation iterations of the dress the rest fit is settled with: dress
-    /// with the same number so that dressing the rest pose moves nothing.
+    /// Strain-relaxation iterations of the dress the rest fit is settled with (default
+    /// [`REST_RELAX_ITERATIONS`]).
     pub relax_iterations: usize,
 }
+
+/// Relaxation iterations of the rest fit: more than a dress's 25, as the rest fit is made
+/// once per garment. Dressing the rest pose still moves the bound garment by under 0.02 mm
+/// (`bench/SEQUENCE.md`, frame 0). Measured on the 20 shared cases with dresses of 25
+/// iterations: settled with 40, stretch p99 mean 0.1586, 1 edge crossing the body outside
+/// self-contact in all (19 cases free of them); settled with 25, 0.1589 and 3 (17 free).
+pub const REST_RELAX_ITERATIONS: usize = 40;
 
 impl Default for BindOptions {
     fn default() -> Self {
@@ -61,7 +68,7 @@ impl Default for BindOptions {
             repair: true,
             repair_iterations: 40,
             threshold: 0.01,
-            relax_iterations: crate::dress::DressOptions::default().relax_iterations,
+            relax_iterations: REST_RELAX_ITERATIONS,
         }
     }
 }

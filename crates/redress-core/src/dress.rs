@@ -85,7 +85,7 @@ impl Default for DressOptions {
             rounds: 3,
             edge_recovery: true,
             drape: DrapeOptions::default(),
-            relax_iterations: 40,
+            relax_iterations: 25,
             inertia: 0.0,
         }
     }

@@ -59,6 +59,7 @@ pub struct RelaxModel {
     matrix: ScalarMatrix,
     bend: Option<Bend>,
     n: usize,
+    rho: f64,
 }
 
 /// The curvature limit: the uniform Laplacian `L x_i = x_i − mean of its neighbours` of
@@ -157,6 +158,31 @@ fn into_band(d: DVec3, rest: f64, lo: f64, hi: f64) -> DVec3 {
 /// Five reach the quality of a converged solve on the 20 shared cases (three do not; ten
 /// give the same figures).
 const CG_ITERATIONS: usize = 5;
+
+/// Spectral radius assumed by the Chebyshev semi-iterative acceleration of the iterations
+/// (Wang 2015, "A Chebyshev semi-iterative approach for accelerating projective and
+/// position-based dynamics"): after [`CHEBYSHEV_DELAY`] plain iterations each new iterate
+/// is extrapolated from the one two iterations back, `x ← x₋₂ + ω (x − x₋₂)`, with
+/// `ω = 2 / (2 − ρ²)` then `ω ← 4 / (4 − ρ² ω)`. Measured on the 20 shared cases (stretch p99
+/// mean, crossing edges outside self-contact in all, cusp share mean; then with the clearance
+/// 1e-5 m larger): plain 40 iterations 0.1645, 1, 1.42% | 0.1648, 2, 1.42%; ρ 0.95 over 25
+/// iterations 0.1586, 1, 1.32% | 0.1591, 4, 1.33% (ρ 0.9 over 20: 0.1610, 2, 1.39%; ρ 0.95
+/// over 40: 0.1565, 6, 1.30%; ρ 0.98 over 20: 0.1598, 9, 1.30%).
+pub const CHEBYSHEV_RHO: f64 = 0.95;
+/// Plain iterations before the Chebyshev extrapolation starts (see [`CHEBYSHEV_RHO`]).
+pub const CHEBYSHEV_DELAY: usize = 5;
+
+/// The Chebyshev weight of iteration `k` given the last one, `omega` (see
+/// [`CHEBYSHEV_RHO`]); 1 = no extrapolation.
+fn chebyshev_weight(k: usize, omega: f64, rho: f64) -> f64 {
+    if rho <= 0.0 || k < CHEBYSHEV_DELAY {
+        1.0
+    } else if k == CHEBYSHEV_DELAY {
+        2.0 / (2.0 - rho * rho)
+    } else {
+        4.0 / (4.0 - rho * rho * omega)
+    }
+}
 
 impl std::fmt::Debug for RelaxModel {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -296,7 +322,15 @@ impl RelaxModel {
             matrix,
             bend,
             n,
+            rho: CHEBYSHEV_RHO,
         })
+    }
+
+    /// The model with the Chebyshev acceleration assuming spectral radius `rho` (0 = off,
+    /// plain iterations; the default is [`CHEBYSHEV_RHO`]).
+    pub fn with_acceleration(mut self, rho: f64) -> Self {
+        self.rho = rho.clamp(0.0, 0.999);
+        self
     }
 
     /// Number of vertices the model was built for.
@@ -335,7 +369,12 @@ impl RelaxModel {
             .collect();
         let (lo, hi) = band;
         let mut report = RelaxReport::default();
-        for _ in 0..iterations {
+        // Iterates two back and one back, for the Chebyshev extrapolation.
+        let mut previous = x.to_vec();
+        let mut current = x.to_vec();
+        let mut omega = 1.0;
+        for k in 0..iterations {
+            current.copy_from_slice(x);
             let mut b = vec![DVec3::ZERO; n];
             for (i, xi) in x.iter().enumerate() {
                 let p = vertex_planes.get(i).copied().flatten();
@@ -386,6 +425,15 @@ impl RelaxModel {
             }
             // tol 0: always CG_ITERATIONS (see there).
             let cg = pcg(&self.matrix, &b, x, &free, CG_ITERATIONS, 0.0);
+            omega = chebyshev_weight(k, omega, self.rho);
+            if omega != 1.0 {
+                for ((xi, p), &f) in x.iter_mut().zip(&previous).zip(&free) {
+                    if f {
+                        *xi = *p + (*xi - *p) * omega;
+                    }
+                }
+            }
+            std::mem::swap(&mut previous, &mut current);
             report.iterations += 1;
             report.cg_iterations += cg.iterations;
             report.cg_residual = cg.relative_residual;
@@ -447,6 +495,47 @@ mod tests {
         for l in &along {
             assert!((l - 1.3).abs() < 0.07, "{along:?}");
         }
+    }
+
+    #[test]
+    fn acceleration_reaches_the_spread_stretch_sooner() {
+        // The forced stretch of `relaxation_spreads_a_forced_stretch`: after 20 iterations
+        // the accelerated relaxation is much closer than the plain one to where 2000 plain
+        // iterations end, and it ends there too.
+        let run = |rho: f64, iterations: usize| {
+            let (mut x, springs) = strip(10, 1.0);
+            let n = x.len();
+            for p in x.iter_mut().skip(n - 2) {
+                p.x += 3.0;
+            }
+            let mut pinned = vec![false; n];
+            for k in [0, 1, n - 2, n - 1] {
+                pinned[k] = true;
+            }
+            let model = RelaxModel::new(n, &springs, &[])
+                .unwrap()
+                .with_acceleration(rho);
+            model.relax(
+                &mut x,
+                &[],
+                &[],
+                &pinned,
+                (0.7, 1.01),
+                iterations,
+                Inertia::NONE,
+            );
+            x
+        };
+        let reference = run(0.0, 2000);
+        let error = |x: Vec<DVec3>| {
+            x.iter()
+                .zip(&reference)
+                .map(|(a, b)| (*a - *b).length())
+                .fold(0.0, f64::max)
+        };
+        let (plain, fast) = (error(run(0.0, 20)), error(run(CHEBYSHEV_RHO, 20)));
+        assert!(fast < 0.5 * plain, "accelerated {fast} vs plain {plain}");
+        assert!(error(run(CHEBYSHEV_RHO, 2000)) < 1e-6);
     }
 
     #[test]
