@@ -209,7 +209,7 @@ class Binding:
         ``threshold`` (stretch bound, default 0.01), ``compression`` (compression bound,
         default 0.3), ``adjust_passes``, ``omega``, ``rounds``, ``edge_recovery``,
         ``untangle_iterations``, ``drape_steps`` (default 5; 0 = off),
-        ``relax_iterations`` (global strain relaxation after the drape, default 40; 0 =
+        ``relax_iterations`` (global strain relaxation after the drape, default 25; 0 =
         off; the binding's own value when it was bound with one), ``inertia`` (with a warm
         start only, as in :meth:`dress_sequence`: the relaxation's pull toward it, in
         [0, 1], default 0), ``fabric``
@@ -246,14 +246,14 @@ class Binding:
         continuous (``sequence_velocity_scale`` scales them, default 0.5;
         ``sequence_correction_scale`` scales the previous frame's correction carried over
         the conformed pose, default 0.9), and the relaxation of each later frame is pulled
-        toward that warm start (``sequence_inertia``, in [0, 1], default 0.15; 0 = off).
+        toward that warm start (``sequence_inertia``, in [0, 1], default 0.08; 0 = off).
         All measured in ``bench/SEQUENCE.md`` on the 8 shared sequences: without inertia
         the garment slipped up to 8 mm over a shoulder in one frame (worst frame of the
-        temporal measure 5.85 mm on male_casualsuit03 × run01); inertia 0.15 with 15
-        relaxation iterations keeps every sequence under 4.7 mm with warm frames 2.2–3.1×
-        faster than cold ones (0.1 with 25 iterations: 4.6 mm but four sequences under 2×;
-        0.1 with 15: 4.95 mm), at the price of a stretch p99 up to ~0.07 above a cold dress
-        of the same frame (the garment keeps to where the last frame put it). Yields one
+        temporal measure 5.85 mm on male_casualsuit03 × run01); inertia 0.08 with 15
+        (accelerated) relaxation iterations keeps every sequence under 4.5 mm with warm
+        frames 2.1–2.5× faster than cold ones; with the plain relaxation it took 0.15 and
+        left the warm frames' stretch p99 up to ~0.07 above a cold dress of the same frame,
+        now up to ~0.05 (the garment keeps to where the last frame put it). Yields one
         :class:`DressResult` per frame; memory does not grow with the length of the
         sequence.
         """
@@ -267,7 +267,7 @@ class Binding:
         )
         relax = options.pop("sequence_relax_iterations", later.pop("sequence_relax_iterations", None))
         if relax is None:
-            full = options.get("relax_iterations", self.options.get("relax_iterations", 40))
+            full = options.get("relax_iterations", self.options.get("relax_iterations", 25))
             relax = min(15, int(full))
         later["relax_iterations"] = relax
         vscale = float(options.pop("sequence_velocity_scale", later.pop("sequence_velocity_scale", 0.5)))
@@ -297,8 +297,8 @@ def bind(garment: MeshLike, body_rest: MeshLike, **options: Any) -> Binding:
     **options
         ``anchor`` ('surface' | 'vertex'), ``clearance`` (m, default 0.002), ``repair``
         (default True), ``repair_iterations``, ``threshold``, ``relax_iterations``
-        (default 40: the strain relaxation the rest fit is settled with, and the
-        binding's default for :meth:`Binding.dress`).
+        (default 40: the strain relaxation the rest fit is settled with; given here, it is
+        also the binding's default for :meth:`Binding.dress`, whose own default is 25).
     """
     g = as_mesh(garment, "garment")
     b = as_mesh(body_rest, "rest body")
