@@ -10,7 +10,8 @@
 //! (the global step). The system matrix depends only on the garment and is built once.
 //! Its vertex terms make it well conditioned (condition number below ~10), so a few
 //! warm-started conjugate-gradient iterations solve the global step: cost linear in the
-//! garment's size. A sparse Cholesky factorization (`faer`) was measured first: 1.9 ms
+//! garment's size; the iterations are Chebyshev-accelerated ([`CHEBYSHEV_RHO`]). A sparse
+//! Cholesky factorization (`faer`) was measured first: 1.9 ms
 //! per iteration on an 8.4k-vertex garment and 64 ms on 110k (plus 0.5 s to factor),
 //! against the CG figures in the bench notes; it also grew faster than linearly.
 //!
@@ -329,7 +330,11 @@ impl RelaxModel {
     /// The model with the Chebyshev acceleration assuming spectral radius `rho` (0 = off,
     /// plain iterations; the default is [`CHEBYSHEV_RHO`]).
     pub fn with_acceleration(mut self, rho: f64) -> Self {
-        self.rho = rho.clamp(0.0, 0.999);
+        self.rho = if rho.is_finite() {
+            rho.clamp(0.0, 0.999)
+        } else {
+            0.0
+        };
         self
     }
 
@@ -474,10 +479,9 @@ mod tests {
         }
     }
 
-    #[test]
-    fn relaxation_spreads_a_forced_stretch() {
-        // Two ends pinned 30% apart with all the stretch on the last edge (+300%): after
-        // relaxing, every edge along the strip carries about the mean 30%.
+    /// A strip of 10 unit quads with its two end pairs pinned 30% apart and all the stretch
+    /// on the last edge (+300%): positions, springs, pinned.
+    fn forced_strip() -> (Vec<DVec3>, Springs, Vec<bool>) {
         let (mut x, springs) = strip(10, 1.0);
         let n = x.len();
         for p in x.iter_mut().skip(n - 2) {
@@ -487,6 +491,14 @@ mod tests {
         for k in [0, 1, n - 2, n - 1] {
             pinned[k] = true;
         }
+        (x, springs, pinned)
+    }
+
+    #[test]
+    fn relaxation_spreads_a_forced_stretch() {
+        // After relaxing the forced strip, every edge along it carries about the mean 30%.
+        let (mut x, springs, pinned) = forced_strip();
+        let n = x.len();
         let model = RelaxModel::new(n, &springs, &[]).unwrap();
         model.relax(&mut x, &[], &[], &pinned, (0.7, 1.01), 400, Inertia::NONE);
         let along: Vec<f64> = (0..10).map(|i| x[2 * i + 2].x - x[2 * i].x).collect();
@@ -503,16 +515,8 @@ mod tests {
         // the accelerated relaxation is much closer than the plain one to where 2000 plain
         // iterations end, and it ends there too.
         let run = |rho: f64, iterations: usize| {
-            let (mut x, springs) = strip(10, 1.0);
-            let n = x.len();
-            for p in x.iter_mut().skip(n - 2) {
-                p.x += 3.0;
-            }
-            let mut pinned = vec![false; n];
-            for k in [0, 1, n - 2, n - 1] {
-                pinned[k] = true;
-            }
-            let model = RelaxModel::new(n, &springs, &[])
+            let (mut x, springs, pinned) = forced_strip();
+            let model = RelaxModel::new(x.len(), &springs, &[])
                 .unwrap()
                 .with_acceleration(rho);
             model.relax(

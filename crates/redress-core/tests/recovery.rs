@@ -50,6 +50,23 @@ fn recovery_empties_a_bent_tube_in_its_concave_side() {
     check_recovery(tube, pts);
 }
 
+/// A flat 2 × 2 layer at z = 0, wound to face +z (counter-clockwise seen from above) when
+/// `up`, else −z.
+fn flat_layer(up: bool) -> Surface {
+    let faces = if up {
+        vec![[0, 1, 2], [0, 2, 3]]
+    } else {
+        vec![[0, 2, 1], [0, 3, 2]]
+    };
+    let corners = vec![
+        DVec3::new(-1.0, -1.0, 0.0),
+        DVec3::new(1.0, -1.0, 0.0),
+        DVec3::new(1.0, 1.0, 0.0),
+        DVec3::new(-1.0, 1.0, 0.0),
+    ];
+    Surface::new(TriMesh::new(corners, faces, "layer").unwrap())
+}
+
 #[test]
 fn layer_push_moves_the_end_behind_along_the_normal() {
     // Regression (layers issue): the end of an edge behind an inner layer used to jump to
@@ -58,19 +75,7 @@ fn layer_push_moves_the_end_behind_along_the_normal() {
     use redress_core::collider::Colliders;
     use redress_core::recover::recover_layer_edge_list;
     let body = Surface::new(sphere(DVec3::new(0.0, 0.0, -1.0), 0.5, 12, 16));
-    // A flat layer at z = 0 facing +z (counter-clockwise seen from above).
-    let layer = TriMesh::new(
-        vec![
-            DVec3::new(-1.0, -1.0, 0.0),
-            DVec3::new(1.0, -1.0, 0.0),
-            DVec3::new(1.0, 1.0, 0.0),
-            DVec3::new(-1.0, 1.0, 0.0),
-        ],
-        vec![[0, 1, 2], [0, 2, 3]],
-        "layer",
-    )
-    .unwrap();
-    let layers = vec![Surface::new(layer)];
+    let layers = vec![flat_layer(true)];
     let col = Colliders::new(&body, &layers);
     let clearance = 0.002;
     let (behind, front) = (DVec3::new(0.1, 0.2, -0.01), DVec3::new(0.12, 0.2, 0.01));
@@ -99,18 +104,7 @@ fn layer_push_never_moves_a_vertex_toward_the_body() {
     use redress_core::collider::Colliders;
     use redress_core::recover::recover_layer_edge_list;
     let body = Surface::new(sphere(DVec3::new(0.0, 0.0, -1.0), 0.5, 12, 16));
-    let layer = TriMesh::new(
-        vec![
-            DVec3::new(-1.0, -1.0, 0.0),
-            DVec3::new(1.0, -1.0, 0.0),
-            DVec3::new(1.0, 1.0, 0.0),
-            DVec3::new(-1.0, 1.0, 0.0),
-        ],
-        vec![[0, 2, 1], [0, 3, 2]],
-        "layer",
-    )
-    .unwrap();
-    let layers = vec![Surface::new(layer)];
+    let layers = vec![flat_layer(false)];
     let col = Colliders::new(&body, &layers);
     let (near, far) = (DVec3::new(0.1, 0.2, -0.01), DVec3::new(0.12, 0.2, 0.01));
     for edge in [[0u32, 1], [1, 0]] {
