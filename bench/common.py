@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import trimesh
 
 REPO = Path(__file__).resolve().parents[1]
 BUNDLED = REPO / "python" / "redress" / "data"
@@ -30,6 +29,8 @@ BUNDLED_POSES = ["run01", "fight01"]
 
 def load(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """Vertices (n, 3) float64 and faces (m, 3) int64, keeping the OBJ ``v`` order."""
+    import trimesh  # here, not at import: the sequence bench's memory children never load it
+
     m = trimesh.load(path, process=False, maintain_order=True)
     return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
 
@@ -165,3 +166,23 @@ def quality(vertices: np.ndarray, binding, body_vertices: np.ndarray, body_faces
             out[k] = v
     out["ms"] = 1e3 * (time.perf_counter() - t)
     return out
+
+
+def machine_line() -> str:
+    """One line naming the CPU, cores, platform, Python and numpy (for the bench reports)."""
+    return (f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
+            f"{platform.platform()}; Python {platform.python_version()}, numpy {np.__version__}")
+
+
+def write_results(out: Path, json_name: str, md_name: str, data: dict,
+                  render: Callable[[Path, dict], None]) -> None:
+    """Write ``data`` as ``out/json_name`` and, through ``render``, ``out/md_name``
+    (each atomically), and say so."""
+    import json
+
+    from redress.io.atomic import atomic_write
+
+    with atomic_write(out / json_name, "w") as fh:
+        json.dump(data, fh, indent=1, default=float)
+    render(out / md_name, data)
+    print(f"wrote {out / json_name} and {out / md_name} ({data['elapsed_s']:.0f} s)")

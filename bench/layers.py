@@ -27,9 +27,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -39,7 +36,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "bench"))
 
-from common import SHARED, SHARED_POSES, load  # noqa: E402
+from common import SHARED, SHARED_POSES, load, machine_line, write_results  # noqa: E402
 
 ROOT = SHARED / "makehuman"
 PAIRS = {"female": ("female_sportsuit01", "female_casualsuit01"),
@@ -225,20 +222,12 @@ def main(argv: list[str] | None = None) -> int:
     bodies = list(PAIRS)[:1] if args.quick else list(PAIRS)
     pairs = [run_pair(b, poses) for b in bodies]
     pieces = [] if args.quick else run_pieces(poses)
-    machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores; " \
-              f"{platform.platform()}; Python {platform.python_version()}, numpy {np.__version__}"
+    machine = machine_line()
     data = {"quick": args.quick, "machine": machine,
             "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
             "target_crossing_share": CROSSING_TARGET, "pairs": pairs, "pieces": pieces,
             "elapsed_s": time.perf_counter() - t0}
-    from redress.io.atomic import atomic_write
-
-    out = Path(args.out)
-    with atomic_write(out / "layers_results.json", "w") as fh:
-        json.dump(data, fh, indent=1, default=float)
-    write_markdown(out / "LAYERS.md", data)
-    print(f"wrote {out / 'layers_results.json'} and {out / 'LAYERS.md'} "
-          f"({data['elapsed_s']:.0f} s)")
+    write_results(Path(args.out), "layers_results.json", "LAYERS.md", data, write_markdown)
     return 0
 
 

@@ -23,8 +23,6 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
-import os
-import platform
 import resource
 import subprocess
 import sys
@@ -35,7 +33,10 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED = Path(os.environ.get("REDRESS_SHARED_ASSETS", REPO / ".." / "shared" / "assets"))
+sys.path.insert(0, str(REPO / "bench"))
+
+from common import SHARED, machine_line, write_results  # noqa: E402
+
 ROOT = SHARED / "makehuman"
 GARMENTS = {
     "female": ["female_sportsuit01", "female_casualsuit01"],
@@ -354,8 +355,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"memory {garment} x {seq}: 24 frames {m['24']['peak']['vmhwm_mb']:.1f} MB, "
                   f"240 frames {m['240']['peak']['vmhwm_mb']:.1f} MB", flush=True)
             memory.append(m)
-    machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores; " \
-              f"{platform.platform()}; Python {platform.python_version()}, numpy {np.__version__}"
+    machine = machine_line()
     data = {
         "quick": args.quick, "options": options, "machine": machine,
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
@@ -363,14 +363,7 @@ def main(argv: list[str] | None = None) -> int:
                     "speedup": SPEEDUP_TARGET, "quality_tolerance": TOLERANCE},
         "cases": results, "memory": memory, "elapsed_s": time.perf_counter() - t0,
     }
-    from redress.io.atomic import atomic_write
-
-    out = Path(args.out)
-    with atomic_write(out / "sequence_results.json", "w") as fh:
-        json.dump(data, fh, indent=1)
-    write_markdown(out / "SEQUENCE.md", data)
-    print(f"wrote {out / 'sequence_results.json'} and {out / 'SEQUENCE.md'} "
-          f"({data['elapsed_s']:.0f} s)")
+    write_results(Path(args.out), "sequence_results.json", "SEQUENCE.md", data, write_markdown)
     return 0
 
 
