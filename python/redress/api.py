@@ -212,7 +212,9 @@ class Binding:
         ``relax_iterations`` (global strain relaxation after the drape, default 25; 0 =
         off; the binding's own value when it was bound with one), ``inertia`` (with a warm
         start only, as in :meth:`dress_sequence`: the relaxation's pull toward it, in
-        [0, 1], default 0), ``fabric``
+        [0, 1], default 0), ``stretch_cap`` (single garments: edges stretched beyond it
+        are shortened at the end, within what keeps the garment out of the body; default
+        0.2, 0 = off) and ``cap_passes`` (default 50), ``fabric``
         ('woven' | 'stretchy'), drape parameters (``dt``, ``density``,
         ``stretch_stiffness``, ``shear_stiffness``, ``bend_stiffness``, ``damping``,
         ``gravity``, ``friction``, ``cg_iterations``, ``cg_tolerance``, ``strain_passes``,

@@ -107,7 +107,7 @@ def _options(args: argparse.Namespace) -> tuple[dict, dict]:
                                                      "relax_iterations")}
     dress_opts = {k: getattr(args, k, None) for k in (
         "clearance", "threshold", "compression", "drape_steps", "fabric", "rotation", "threads",
-        "relax_iterations")}
+        "relax_iterations", "stretch_cap")}
     return ({k: v for k, v in bind_opts.items() if v is not None},
             {k: v for k, v in dress_opts.items() if v is not None})
 
@@ -418,7 +418,11 @@ def _dress_options(p: argparse.ArgumentParser, drape: bool = True) -> None:
     if drape:
         p.add_argument("--drape-steps", type=int, help="drape steps (default 5; 0 = off)")
     p.add_argument("--relax-iterations", type=int, help="global strain relaxation iterations "
-                   "after the drape (default 40; 0 = off; single garments only)")
+                   "after the drape (default 25 per pose, 40 for the rest fit; 0 = off; "
+                   "single garments only)")
+    p.add_argument("--stretch-cap", type=float, help="edges stretched beyond this are "
+                   "shortened at the end where the body allows (default 0.2 = 20%%; 0 = off; "
+                   "single garments only)")
     p.add_argument("--fabric", choices=("woven", "stretchy"), help="drape fabric preset")
     p.add_argument("--threads", type=int, help="worker threads (0 = all cores)")
     p.add_argument("--self-contact", metavar="MASK.npy",

@@ -110,7 +110,11 @@ class LayeredBinding:
             raise MeshMismatchError(f"posed body has {len(body)} vertices but the rest body has {nb}")
         results: list[DressResult] = []
         for k, b in enumerate(self.bindings):
-            opts = dict(options)
+            # No stretch cap in layers either (the core applies it only where nothing lies
+            # beneath): capping the inner layer alone moved it under the outer one, whose
+            # edges crossing it rose from 0.099% to 0.157% on average (shared pairs × 5
+            # poses, bench/layers.py).
+            opts = {"stretch_cap": 0.0, **options}
             if k > 0:
                 opts["clearance"] = max(options.get("clearance", 0.002), self.layer_clearance)
             r = b._dress(body, opts, None, layers=[x.vertices for x in results])

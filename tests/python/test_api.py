@@ -125,6 +125,43 @@ def test_determinism_same_input_same_output(bindings) -> None:
     assert np.array_equal(a, c)
 
 
+def test_dress_does_not_depend_on_earlier_poses() -> None:
+    """Regression (drape issue, determinism): a cold dress started from the last pose's
+    closest-triangle hints, which pick between equally close triangles, so the same pose
+    gave different garments after different earlier poses (one edge through the body on
+    male_casualsuit03 × standing02 or none)."""
+    rest, garment = DATA / "female" / "rest.obj", DATA / "female" / "female_sportsuit01.obj"
+    fight, _ = _posed("female", "fight01")
+    run, _ = _posed("female", "run01")
+    fresh = redress.bind(garment, rest).dress(fight).vertices
+    used = redress.bind(garment, rest)
+    used.dress(run)
+    assert np.array_equal(used.dress(fight).vertices, fresh)
+
+
+def test_stretch_cap_shortens_the_longest_edges(bindings) -> None:
+    """Regression (drape issue, stretch max): the closing stretch cap shortens the edges
+    the relaxation leaves far too long, and keeps the garment out of the body."""
+    posed, mask = _posed("female", "fight01")
+    b = bindings["female_sportsuit01"]
+    capped, plain = b.dress(posed), b.dress(posed, stretch_cap=0.0)
+    qc, qp = figures(capped, mask), figures(plain, mask)
+    assert qc["inside"] == 0 and qc["crossing_edges"] <= qp["crossing_edges"]
+    assert qc["stretch_max"] < 0.8 * qp["stretch_max"]
+
+    def beyond(r: redress.DressResult) -> int:
+        e = np.asarray(b.edges)
+        length = np.linalg.norm(r.vertices[e[:, 1]] - r.vertices[e[:, 0]], axis=1)
+        # The cap holds the working rest lengths: as given, or as bound where longer.
+        rest = np.maximum(*(np.linalg.norm(v[e[:, 1]] - v[e[:, 0]], axis=1)
+                            for v in (b.rest_vertices, b.bound_vertices)))
+        return int((length > 1.25 * rest).sum())
+
+    assert beyond(capped) == 0 < beyond(plain)
+    with pytest.raises(redress.InvalidOptionError):
+        b.dress(posed, stretch_cap=float("nan"))
+
+
 def test_bad_input_raises_typed_errors(tmp_path, bindings) -> None:
     body = redress.read_mesh(DATA / "female" / "rest.obj")
     g = redress.read_mesh(DATA / "female" / "female_sportsuit01.obj")
@@ -187,8 +224,9 @@ def test_drape_strain_relaxation_spreads_the_stretch(bindings, body, garment) ->
     max against the same dress without it, and keeps every vertex outside the body."""
     posed, mask = _posed(body, "fight01")
     b = bindings[garment]
-    relaxed = figures(b.dress(posed), mask)
-    plain = figures(b.dress(posed, relax_iterations=0), mask)
+    # Without the closing stretch cap, which would bring both maxima to about the cap.
+    relaxed = figures(b.dress(posed, stretch_cap=0.0), mask)
+    plain = figures(b.dress(posed, relax_iterations=0, stretch_cap=0.0), mask)
     assert relaxed["inside"] == 0 and relaxed["nan"] == 0
     assert relaxed["stretch_p99"] < 0.9 * plain["stretch_p99"]
     assert relaxed["stretch_max"] < plain["stretch_max"]
@@ -197,13 +235,15 @@ def test_drape_strain_relaxation_spreads_the_stretch(bindings, body, garment) ->
 
 @pytest.mark.parametrize("body,garment,poses,most", [
     ("female", "female_sportsuit01", ["fight02"], 0),
-    ("male", "male_casualsuit03", ["standing02", "fly01"], 1),
+    ("male", "male_casualsuit03", ["standing02", "fly01"], 2),
 ])
 def test_last_recovery_leaves_few_edges_through_the_body(body: str, garment: str,
                                                          poses: list[str], most: int) -> None:
     # Regression (benchmark issue: penetration-free where the peers are not): these three
     # poses kept 2, 1 and 1 edges through the body, dragged in by the last vertex recovery;
-    # the guarded push after it leaves 0, 0 and 1.
+    # the guarded push after it leaves 0, 0 and 1. Since a cold dress no longer keeps the
+    # previous pose's closest-triangle hints (test_dress_does_not_depend_on_earlier_poses),
+    # standing02 keeps one 44 mm edge 2 mm deep on a fresh binding too: 0, 1 and 1.
     base = SHARED / "makehuman" / body
     if not base.exists():
         pytest.skip("shared assets absent (set REDRESS_SHARED_ASSETS)")

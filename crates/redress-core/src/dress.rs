@@ -52,6 +52,19 @@ pub struct DressOptions {
     /// With a warm start only: how strongly the relaxation pulls each vertex toward where
     /// the warm start put it, in [0, 1] (see [`crate::strain_relax::Inertia`]; 0 = off).
     pub inertia: f64,
+    /// Stretch cap, single garments: after the closing recovery, edges longer than
+    /// `1 + stretch_cap` times their working rest length are shortened (compression left
+    /// free) within the collision half-spaces, keeping vertices and edges out of the body
+    /// (see [`cap_stretch`]; 0 = off). The relaxation's least-squares spread leaves a few
+    /// edges far longer than the rest (its fixed point trades the tail's bulk for them).
+    /// Measured on the 20 shared cases (`bench/figures.py`): stretch max median 0.74 →
+    /// 0.43, edges beyond 25% outside self-contact 501 → 339 in all, stretch p99 mean
+    /// 0.159 → 0.157 (median 0.153 → 0.158), crossing edges and cusps unchanged, +0.6 ms
+    /// on female_sportsuit01; caps of 0.15 / 0.25 gave the same max median (what is
+    /// left sits in self-contact or where the body's own surface stretched).
+    pub stretch_cap: f64,
+    /// Most passes of the stretch cap.
+    pub cap_passes: usize,
 }
 
 /// Share of the clearance that a garment edge's middle is pushed out to, and that the
@@ -87,6 +100,8 @@ impl Default for DressOptions {
             drape: DrapeOptions::default(),
             relax_iterations: 25,
             inertia: 0.0,
+            stretch_cap: 0.2,
+            cap_passes: 50,
         }
     }
 }
@@ -173,21 +188,29 @@ pub struct WarmStart<'a> {
 impl Binding {
     /// Fresh scratch for dressing this binding.
     pub fn state(&self) -> DressState {
-        let s = 1 + self.layers.len();
-        let nb = self.body.mesh.faces.len() as u32;
-        let hints = self
-            .anchors
-            .iter()
-            .flat_map(|a| (0..s).map(move |k| if k == 0 && a.tri < nb { a.tri } else { 0 }))
-            .collect();
         DressState {
             body: self.body.clone(),
             layers: self.layers.clone(),
             stacked: self.stacked.clone(),
-            hints,
+            hints: self.first_hints(),
             drape: None,
             relax: None,
         }
+    }
+
+    /// Closest-triangle hints `(n, S)` a cold dress starts from: each vertex's bound body
+    /// triangle (0 on the layers). A hint only sets a search's first bound, but where two
+    /// triangles are equally close (a shared edge, rounded differently) it picks the one
+    /// found, so a cold dress that kept the last pose's hints depended on the poses dressed
+    /// before it (found on male_casualsuit03 × standing02: one crossing edge after three
+    /// other poses, none on a fresh binding).
+    fn first_hints(&self) -> Vec<u32> {
+        let s = 1 + self.layers.len();
+        let nb = self.body.mesh.faces.len() as u32;
+        self.anchors
+            .iter()
+            .flat_map(|a| (0..s).map(move |k| if k == 0 && a.tri < nb { a.tri } else { 0 }))
+            .collect()
     }
 
     /// Dress the posed body `posed` `(nb, 3)` (same topology as the rest body).
@@ -247,8 +270,8 @@ impl Binding {
         let col = Colliders::new(body, &state.layers);
         let anchor = state.stacked.as_ref().unwrap_or(body);
         let n = self.len();
-        if state.hints.len() != n * col.count() {
-            state.hints = vec![0; n * col.count()];
+        if warm.is_none() || state.hints.len() != n * col.count() {
+            state.hints = self.first_hints();
         }
 
         let t = Instant::now();
@@ -400,6 +423,12 @@ impl Binding {
                 &mut t_rec,
             );
         }
+        // Over layers the cap is off: its undo guards the body only, not the layers beneath.
+        if opt.stretch_cap > 0.0 && opt.cap_passes > 0 && col.count() == 1 {
+            let t = Instant::now();
+            cap_stretch(self, col, &mut x, hints, &pinned, &mut hits, opt);
+            t_pa += ms(t);
+        }
         if col.count() > 1 {
             // Over layers the report's hits decide with no clearance.
             hits = col.hits(&x, hints, 0.0);
@@ -446,6 +475,75 @@ impl Binding {
         ))
     }
 }
+
+/// Shorten the edges beyond [`DressOptions::stretch_cap`] (Gauss–Seidel position
+/// adjustment of stretch only, within the collision half-spaces of `hits`), then undo the
+/// moves of vertices it takes within half the clearance of the body and of the ends of edges
+/// it takes through the body, so the closing recovery's guarantees still hold. `hits` are
+/// updated for the vertices that moved.
+fn cap_stretch(
+    b: &Binding,
+    col: Colliders<'_>,
+    x: &mut [DVec3],
+    hints: &[u32],
+    pinned: &[bool],
+    hits: &mut [SignedHit],
+    opt: &DressOptions,
+) {
+    let planes = collision_planes(hits, pinned, opt.clearance);
+    let weight: Vec<f64> = pinned.iter().map(|&p| if p { 0.0 } else { 1.0 }).collect();
+    let cap = AdjustOptions {
+        threshold: opt.stretch_cap,
+        compression: 1.0,
+        max_passes: opt.cap_passes,
+        omega: 1.0,
+        tolerance: 1e-4,
+        stop_on_stall: true,
+    };
+    let prev = x.to_vec();
+    position_adjust_in(x, &b.working, &weight, &cap, &planes);
+    let moved: Vec<usize> = (0..x.len()).filter(|&i| x[i] != prev[i]).collect();
+    let fresh: Vec<SignedHit> = moved
+        .par_iter()
+        .map(|&i| col.closest(x[i], &hints[i..i + 1], opt.clearance))
+        .collect();
+    for (&i, h) in moved.iter().zip(fresh) {
+        if h.distance < opt.clearance * 0.5 {
+            x[i] = prev[i];
+        } else {
+            hits[i] = h;
+        }
+    }
+    let body = col.body;
+    // Undoing a vertex can take another edge at it through the body: a few times over.
+    for _ in 0..CAP_UNDO_SWEEPS {
+        let list = edges_at_moved(&b.working.edges, x, &prev);
+        let crossing: Vec<[u32; 2]> = list
+            .par_iter()
+            .filter(|e| {
+                let (i, j) = (e[0] as usize, e[1] as usize);
+                body.bvh.segment_crosses(&body.mesh, x[i], x[j])
+                    && !body.bvh.segment_crosses(&body.mesh, prev[i], prev[j])
+            })
+            .copied()
+            .collect();
+        if crossing.is_empty() {
+            break;
+        }
+        for e in crossing {
+            for v in e {
+                let v = v as usize;
+                if x[v] != prev[v] {
+                    x[v] = prev[v];
+                    hits[v] = col.closest(x[v], &hints[v..v + 1], opt.clearance);
+                }
+            }
+        }
+    }
+}
+
+/// Sweeps of [`cap_stretch`]'s undo of edges taken through the body.
+const CAP_UNDO_SWEEPS: usize = 4;
 
 /// The force that held the garment in its rest shape against gravity, turned with the
 /// body: `−R_i m_i g`, `R_i` the rotation of the body's local frame at vertex `i`'s anchor
@@ -936,6 +1034,12 @@ fn check_options(o: &DressOptions) -> Result<()> {
     }
     if !(0.0..=1.0).contains(&o.inertia) {
         return bad(format!("inertia must be in [0, 1], got {}", o.inertia));
+    }
+    if !(o.stretch_cap >= 0.0 && o.stretch_cap.is_finite()) {
+        return bad(format!(
+            "stretch_cap must be finite and >= 0 (0 = off), got {}",
+            o.stretch_cap
+        ));
     }
     o.drape.check()
 }

@@ -220,6 +220,8 @@ fn dress_options(o: Option<&Bound<'_, PyDict>>) -> PyResult<(core::DressOptions,
         drape: drape_options(&mut r)?,
         relax_iterations: r.get("relax_iterations", d.relax_iterations)?,
         inertia: r.get("inertia", d.inertia)?,
+        stretch_cap: r.get("stretch_cap", d.stretch_cap)?,
+        cap_passes: r.get("cap_passes", d.cap_passes)?,
     };
     let threads: usize = r.get("threads", 0usize)?;
     r.finish()?;
