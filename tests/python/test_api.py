@@ -81,6 +81,21 @@ def test_dressing_the_rest_pose_changes_little(bindings) -> None:
         assert d.max() < 0.001, opts
 
 
+@pytest.mark.parametrize("body,garment", [("male", "male_casualsuit01"),
+                                          ("female", "female_casualsuit01")])
+def test_dressing_the_rest_pose_moves_nothing_on_the_shared_garments(body, garment) -> None:
+    # Regression (sequences issue, frame 0): settled with the cusp smoothing, the rest
+    # repair compressed 11 edges of male_casualsuit01 beyond the compression bound, and
+    # position adjustment pushed them apart again when the rest pose was dressed (31
+    # vertices moved, up to 1.2 mm) until the working lengths allowed it.
+    base = SHARED / "makehuman" / body
+    if not base.exists():
+        pytest.skip("shared assets absent (set REDRESS_SHARED_ASSETS)")
+    b = redress.bind(base / "garments" / f"{garment}.obj", base / "body" / "rest.obj")
+    r = b.dress(redress.read_mesh(base / "body" / "rest.obj").vertices)
+    assert np.linalg.norm(r.vertices - b.bound_vertices, axis=1).max() < 1e-4
+
+
 def test_drape_lowers_stretch_and_keeps_outside(bindings) -> None:
     # The issue asks the drape to halve the cusp measure; it does not yet (closing note):
     # this pins what it does do — less stretch, no new penetration, cusps not much worse.
@@ -160,6 +175,20 @@ def test_stretch_cap_shortens_the_longest_edges(bindings) -> None:
     assert beyond(capped) == 0 < beyond(plain)
     with pytest.raises(redress.InvalidOptionError):
         b.dress(posed, stretch_cap=float("nan"))
+
+
+@pytest.mark.parametrize("body,garment", CASES)
+def test_cusp_smoothing_lowers_the_cusp_share(bindings, body, garment) -> None:
+    """Regression (drape issue, cusp measure): smoothing the vertices of sharp folds after
+    the relaxation leaves fewer cusps than the same dress without it (shared cases: mean
+    1.33% -> 0.74%), with the garment still outside the body and the stretch p99 within
+    0.02 of it."""
+    posed, mask = _posed(body, "run01")
+    b = bindings[garment]
+    smooth, plain = figures(b.dress(posed), mask), figures(b.dress(posed, cusp_steps=0), mask)
+    assert smooth["inside"] == 0 and smooth["crossing_edges"] <= plain["crossing_edges"]
+    assert smooth["cusp_share"] < 0.7 * plain["cusp_share"]
+    assert smooth["stretch_p99"] < plain["stretch_p99"] + 0.02
 
 
 def test_bad_input_raises_typed_errors(tmp_path, bindings) -> None:

@@ -4,6 +4,7 @@
 use crate::bind::Binding;
 use crate::collider::Colliders;
 use crate::conform::{conform, pin_point, RotationRule};
+use crate::cusp_smooth::CuspModel;
 use crate::drape::{drape_in, DrapeModel, DrapeOptions, DrapeReport};
 use crate::error::{Error, Result};
 use crate::position_adjust::{
@@ -65,6 +66,9 @@ pub struct DressOptions {
     pub stretch_cap: f64,
     /// Most passes of the stretch cap.
     pub cap_passes: usize,
+    /// Single garments: steps of cusp smoothing after the relaxation, before the closing
+    /// recovery ([`crate::cusp_smooth`]; 0 = off).
+    pub cusp_steps: usize,
 }
 
 /// Share of the clearance that a garment edge's middle is pushed out to, and that the
@@ -102,6 +106,7 @@ impl Default for DressOptions {
             inertia: 0.0,
             stretch_cap: 0.2,
             cap_passes: 50,
+            cusp_steps: 4,
         }
     }
 }
@@ -138,6 +143,8 @@ pub struct DressReport {
     pub drape: DrapeReport,
     /// The strain relaxation's own figures.
     pub relax: RelaxReport,
+    /// Vertex moves made by cusp smoothing, all steps together.
+    pub cusp_moves: usize,
 }
 
 /// A dressed pose.
@@ -149,8 +156,8 @@ pub struct DressOutput {
     pub velocities: Vec<DVec3>,
     /// Pinched vertices `(n,)`.
     pub pinched: Vec<bool>,
-    /// Milliseconds per stage: refit (body to the pose), conform, position_adjust,
-    /// recovery, drape, total.
+    /// Milliseconds per stage: refit (body to the pose), conform, position_adjust (the
+    /// stretch cap included), recovery, drape, relax (cusp smoothing included), total.
     pub timings_ms: Vec<(&'static str, f64)>,
     /// Quality figures.
     pub report: DressReport,
@@ -172,6 +179,8 @@ pub struct DressState {
     pub drape: Option<DrapeModel>,
     /// The strain-relaxation system, built on first use.
     pub relax: Option<RelaxModel>,
+    /// The cusp-smoothing model, built on first use.
+    pub cusp: Option<CuspModel>,
 }
 
 /// A warm start for sequences: the previous frame's result.
@@ -195,6 +204,7 @@ impl Binding {
             hints: self.first_hints(),
             drape: None,
             relax: None,
+            cusp: None,
         }
     }
 
@@ -408,8 +418,22 @@ impl Binding {
         } else {
             usize::from(opt.drape.steps > 0)
         };
+        // Over layers no cusp smoothing either: like the relaxation, nothing in it keeps the
+        // garment in front of the layer beneath.
+        let smoothed = opt.cusp_steps > 0 && col.count() == 1;
+        if smoothed {
+            let model = state
+                .cusp
+                .get_or_insert_with(|| CuspModel::new(&self.bound, &self.faces, &self.working));
+            let h: &[u32] = hints;
+            let outside = |v: usize, p: DVec3| {
+                col.body.signed_closest(p, Some(h[v])).distance >= opt.clearance
+            };
+            report.cusp_moves =
+                model.smooth(&mut x, &self.working, &pinned, opt.cusp_steps, outside);
+        }
         let t_relax = ms(t);
-        if opt.drape.steps > 0 || relaxed {
+        if opt.drape.steps > 0 || relaxed || smoothed {
             // The drape and the relaxation keep vertices out only approximately; the
             // closing pass keeps vertices and edges out exactly.
             hits = ctx.run(
@@ -779,6 +803,7 @@ impl Rounds<'_> {
         }
         let t = Instant::now();
         let mut suspects = Vec::new();
+        let at_sweeps = x.to_vec();
         if opt.edge_recovery && close {
             // The edges still crossing after the rounds get a few more pushes of their own,
             // without adjustment pulling them back. Every edge is tested: after a round's
@@ -814,9 +839,9 @@ impl Rounds<'_> {
             // Over layers the caller searches again (its report decides with no clearance).
             return hits;
         }
-        if opt.edge_recovery && close && c.vertices > 0 {
+        if opt.edge_recovery && close && (c.vertices > 0 || x != &at_sweeps[..]) {
             report.recovered_vertices +=
-                self.body_last(x, hints, pinned, &before, suspects, &mut hits, report);
+                self.body_last(x, hints, pinned, &at_sweeps, suspects, &mut hits, report);
         }
         // The moved vertices' hits are only bounds: search again for the exact ones.
         let hints: &[u32] = hints;
@@ -836,7 +861,10 @@ impl Rounds<'_> {
     /// body outside self-contact 33 → 6 in all, crossing-free cases 13 → 16, stretch p99
     /// mean 0.195 → 0.200, for 2–3% more time (a full extra sweep of every edge did about
     /// the same for 5 ms more per pose; repeating this step gained one edge more).
-    /// `before` `(n, 3)` is `x` before the last vertex recovery, `suspects` the edges the
+    /// The edge sweeps' own pushes drag edges in too (a 65 mm edge on female_sportsuit01 ×
+    /// fight02, its end moved 0.3 mm by a neighbour's push), so the edges at the vertices
+    /// they moved are taken as well: crossing edges on the 20 shared cases 3 → 2.
+    /// `before` `(n, 3)` is `x` before the closing edge sweeps, `suspects` the edges the
     /// sweeps left crossing, `hits` the last recovery's result, updated. Returns the
     /// vertices moved.
     #[allow(clippy::too_many_arguments)]

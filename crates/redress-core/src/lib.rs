@@ -11,6 +11,7 @@ pub mod bind;
 pub mod bvh;
 pub mod collider;
 pub mod conform;
+pub mod cusp_smooth;
 pub mod drape;
 pub mod dress;
 pub mod error;

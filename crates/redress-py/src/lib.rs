@@ -222,6 +222,7 @@ fn dress_options(o: Option<&Bound<'_, PyDict>>) -> PyResult<(core::DressOptions,
         inertia: r.get("inertia", d.inertia)?,
         stretch_cap: r.get("stretch_cap", d.stretch_cap)?,
         cap_passes: r.get("cap_passes", d.cap_passes)?,
+        cusp_steps: r.get("cusp_steps", d.cusp_steps)?,
     };
     let threads: usize = r.get("threads", 0usize)?;
     r.finish()?;
@@ -281,6 +282,7 @@ fn report_dict<'py>(py: Python<'py>, out: &core::DressOutput) -> PyResult<Bound<
     d.set_item("relax_iterations", r.relax.iterations)?;
     d.set_item("relax_cg_iterations", r.relax.cg_iterations)?;
     d.set_item("relax_cg_residual", r.relax.cg_residual)?;
+    d.set_item("cusp_moves", r.cusp_moves)?;
     Ok(d)
 }
 
