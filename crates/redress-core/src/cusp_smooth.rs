@@ -25,12 +25,14 @@ const HALVINGS: usize = 4;
 
 /// The garment's interior edges and the vertex-to-spring rows, built once per binding.
 ///
-/// Measured on the 20 shared cases after the relaxation, each followed by the closing
-/// recovery (numpy prototype, `bench/figures.py` for the kept one): uniform Laplacian
-/// steps on the cusp vertices without the stretch guard took the cusp mean 1.33% → 0.82%
-/// but the stretch p99 mean 0.157 → 0.167 (the p99 ≤ 10% cases 6 → 3); normal-only steps
-/// left cusps (1.05%) and took edges through the body; with the guard, 4 steps of 0.3 at
-/// 40°: cusp mean 0.73%, p99 mean 0.160, crossing edges 1.
+/// Measured on the 20 shared cases, each followed by the closing recovery (a numpy
+/// prototype first, then this, `bench/figures.py`): uniform Laplacian steps on the cusp
+/// vertices without the stretch guard took the cusp mean 1.33% → 0.82% but the stretch
+/// p99 mean 0.157 → 0.167 (the p99 ≤ 10% cases 6 → 3); steps along the vertex normal
+/// only left cusps (1.05%) and took edges through the body. Kept, 4 steps of 0.3 at 40°
+/// with the guard: cusp mean 1.33% → 0.73%, cases ≤ 1% 10 → 13, p99 mean 0.157 → 0.159
+/// (≤ 10%: 6 → 4), crossing edges 2 → 6 in all (with the clearance 1e-5 m larger 4 → 4);
+/// 2 steps: 0.87%, 12 cases; 6 steps: 0.71%, 14 cases but 12 crossing edges.
 #[derive(Debug, Clone)]
 pub struct CuspModel {
     /// Per interior edge, its two triangles `(p, 2)`.
