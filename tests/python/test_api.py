@@ -87,7 +87,7 @@ def test_dressing_the_rest_pose_moves_nothing_on_the_shared_garments(body, garme
     # Regression (sequences issue, frame 0): settled with the cusp smoothing, the rest
     # repair compressed 11 edges of male_casualsuit01 beyond the compression bound, and
     # position adjustment pushed them apart again when the rest pose was dressed (31
-    # vertices moved, up to 1.2 mm) until the working lengths allowed it.
+    # vertices moved, up to 1.2 mm); the rest fit is now settled without it.
     base = SHARED / "makehuman" / body
     if not base.exists():
         pytest.skip("shared assets absent (set REDRESS_SHARED_ASSETS)")

@@ -121,8 +121,6 @@ pub struct Binding {
     /// longer of its length as given and as bound. A garment modelled smaller than the body
     /// has to be stretched to fit outside it at rest; holding it to its modelled size would
     /// only pull it into the body in every pose (and move it when the pose is the rest).
-    /// An edge the repair compressed beyond the default compression bound gets a length
-    /// that bound allows (see `working_length`).
     pub working: Springs,
     /// Vertex adjacency (offsets, neighbours).
     pub adjacency: (Vec<u32>, Vec<u32>),
@@ -197,7 +195,7 @@ impl Binding {
                     .zip(bound_len)
                     .zip(&b.springs.rest)
                 {
-                    *w = working_length(*r, l);
+                    *w = r.max(l);
                 }
                 b.facing = crate::untangle::facing(&b.bound, &b.faces, &b.anchor_normals());
             }
@@ -243,6 +241,13 @@ impl Binding {
                 ..Default::default()
             },
             relax_iterations: self.options.relax_iterations,
+            // Settled with the cusp smoothing, the repair compressed edges beyond the
+            // compression bound (male_casualsuit01: 11, to 52–74% of their modelled
+            // length), which position adjustment then pushed apart in every pose: dressing
+            // the rest pose moved 31 vertices by up to 1.2 mm. Giving those edges shorter
+            // working lengths instead fixed the rest but took male_casualsuit01 × fly01's
+            // stretch max 3.1 → 8.2 (4 edges through the body); so the rest fit has none.
+            cusp_steps: 0,
             ..Default::default()
         };
         let mut state = self.state();
@@ -447,22 +452,5 @@ fn smooth_displacement(
     }
     for ((xi, x0i), di) in x.iter_mut().zip(x0).zip(d) {
         *xi = *x0i + di;
-    }
-}
-
-/// The working rest length of an edge `given` long as modelled and `bound` long after the
-/// rest repair: the longer of the two (a garment modelled smaller than the body is
-/// stretched to fit outside it), but short enough that the bound length is within the
-/// default compression bound of it. Otherwise position adjustment pushes an edge the repair
-/// compressed apart again in every pose, the rest pose included (male_casualsuit01, its
-/// rest fit settled with the cusp smoothing: 11 edges compressed to 52–74% of their
-/// modelled length moved 31 vertices by up to 1.2 mm when dressing the rest pose; with
-/// this, none of the four shared garments moves by more than 1 µm).
-fn working_length(given: f64, bound: f64) -> f64 {
-    let longest = given.max(bound);
-    if bound > 0.0 {
-        longest.min(bound / (1.0 - crate::dress::DressOptions::default().compression))
-    } else {
-        longest
     }
 }

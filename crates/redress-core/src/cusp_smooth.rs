@@ -9,7 +9,7 @@
 //! it would take an edge at it beyond both its stretch before the step and
 //! [`STRETCH_ALLOWED`].
 
-use crate::mesh::edge_triangles;
+use crate::mesh::{edge_triangles, vertex_edge_rows};
 use crate::position_adjust::Springs;
 use glam::DVec3;
 
@@ -30,16 +30,18 @@ const HALVINGS: usize = 4;
 /// vertices without the stretch guard took the cusp mean 1.33% → 0.82% but the stretch
 /// p99 mean 0.157 → 0.167 (the p99 ≤ 10% cases 6 → 3); steps along the vertex normal
 /// only left cusps (1.05%) and took edges through the body. Kept, 4 steps of 0.3 at 40°
-/// with the guard: cusp mean 1.33% → 0.73%, cases ≤ 1% 10 → 13, p99 mean 0.157 → 0.159
-/// (≤ 10%: 6 → 4), crossing edges 2 → 6 in all (with the clearance 1e-5 m larger 4 → 4);
-/// 2 steps: 0.87%, 12 cases; 6 steps: 0.71%, 14 cases but 12 crossing edges.
+/// with the guard (the rest fit settled without it): cusp mean 1.33% → 0.75%, cases
+/// ≤ 1% 10 → 13, p99 mean 0.157 → 0.160 (≤ 10%: 6 → 4), crossing edges 2 → 2 in all
+/// (with the clearance 1e-5 m larger 4 → 2); 2 steps: 0.87%, 12 cases; 6 steps: 0.71%,
+/// 14 cases but 12 crossing edges.
 #[derive(Debug, Clone)]
 pub struct CuspModel {
     /// Per interior edge, its two triangles `(p, 2)`.
     pairs: Vec<[u32; 2]>,
-    /// Per interior edge, the dihedral angle between the two triangles' normals at rest,
-    /// radians `(p,)`.
-    rest_angle: Vec<f64>,
+    /// Per interior edge, the cosine of its rest dihedral angle (between the two triangles'
+    /// normals) plus [`CUSP_ANGLE`] (−2 where that passes π: no fold can grow that much),
+    /// so that marking needs no `acos`.
+    cusp_cos: Vec<f64>,
     /// Triangles `(m, 3)`.
     faces: Vec<[u32; 3]>,
     /// Rows: vertex `v`'s `(neighbour, spring)` pairs are `rows[offsets[v]..offsets[v + 1]]`.
@@ -74,26 +76,21 @@ impl CuspModel {
                 }
             }
         }
-        let mut deg = vec![0u32; n + 1];
-        for e in &springs.edges {
-            deg[e[0] as usize + 1] += 1;
-            deg[e[1] as usize + 1] += 1;
-        }
-        for i in 0..n {
-            deg[i + 1] += deg[i];
-        }
-        let offsets = deg.clone();
-        let mut fill = deg;
-        let mut rows = vec![(0u32, 0u32); offsets[n] as usize];
-        for (k, e) in springs.edges.iter().enumerate() {
-            for (v, w) in [(e[0], e[1]), (e[1], e[0])] {
-                rows[fill[v as usize] as usize] = (w, k as u32);
-                fill[v as usize] += 1;
-            }
-        }
+        let (offsets, rows) = vertex_edge_rows(n, &springs.edges);
+        let cusp_cos = rest_angle
+            .iter()
+            .map(|&a| {
+                let b = a + CUSP_ANGLE;
+                if b < std::f64::consts::PI {
+                    b.cos()
+                } else {
+                    -2.0
+                }
+            })
+            .collect();
         Self {
             pairs,
-            rest_angle,
+            cusp_cos,
             faces: faces.to_vec(),
             offsets,
             rows,
@@ -105,9 +102,10 @@ impl CuspModel {
     pub fn cusp_vertices(&self, x: &[DVec3], pinned: &[bool]) -> Vec<usize> {
         let normals: Vec<DVec3> = self.faces.iter().map(|f| face_normal(x, f)).collect();
         let mut mark = vec![false; x.len()];
-        for (p, &a0) in self.pairs.iter().zip(&self.rest_angle) {
-            let grown = angle(normals[p[0] as usize], normals[p[1] as usize])
-                .is_some_and(|a| a - a0 > CUSP_ANGLE);
+        for (p, &c) in self.pairs.iter().zip(&self.cusp_cos) {
+            let (a, b) = (normals[p[0] as usize], normals[p[1] as usize]);
+            // Grown past rest + CUSP_ANGLE: the normals' angle above it, its cosine below.
+            let grown = a != DVec3::ZERO && b != DVec3::ZERO && a.dot(b) < c;
             if grown {
                 for &t in p {
                     for v in self.faces[t as usize] {
@@ -247,15 +245,13 @@ mod tests {
         (rest, faces, springs, model)
     }
 
+    /// Largest dihedral angle growth over the flat rest sheet.
     fn max_growth(model: &CuspModel, x: &[DVec3]) -> f64 {
         let normals: Vec<DVec3> = model.faces.iter().map(|f| face_normal(x, f)).collect();
         model
             .pairs
             .iter()
-            .zip(&model.rest_angle)
-            .filter_map(|(p, a0)| {
-                angle(normals[p[0] as usize], normals[p[1] as usize]).map(|a| a - a0)
-            })
+            .filter_map(|p| angle(normals[p[0] as usize], normals[p[1] as usize]))
             .fold(0.0, f64::max)
     }
 

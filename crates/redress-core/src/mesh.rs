@@ -110,6 +110,13 @@ pub fn edge_triangles(faces: &[[u32; 3]], edges: &[[u32; 2]]) -> Vec<Vec<(u32, u
 /// Vertex adjacency as compressed rows: neighbours of `v` are
 /// `neighbors[offsets[v]..offsets[v + 1]]`.
 pub fn vertex_adjacency(n: usize, edges: &[[u32; 2]]) -> (Vec<u32>, Vec<u32>) {
+    let (offsets, rows) = vertex_edge_rows(n, edges);
+    (offsets, rows.into_iter().map(|(w, _)| w).collect())
+}
+
+/// [`vertex_adjacency`] with each neighbour's edge: `v`'s `(neighbour, edge index)` pairs
+/// are `rows[offsets[v]..offsets[v + 1]]`, in the order of `edges`.
+pub fn vertex_edge_rows(n: usize, edges: &[[u32; 2]]) -> (Vec<u32>, Vec<(u32, u32)>) {
     let mut deg = vec![0u32; n + 1];
     for e in edges {
         deg[e[0] as usize + 1] += 1;
@@ -120,15 +127,14 @@ pub fn vertex_adjacency(n: usize, edges: &[[u32; 2]]) -> (Vec<u32>, Vec<u32>) {
     }
     let offsets = deg.clone();
     let mut fill = deg;
-    let mut nb = vec![0u32; offsets[n] as usize];
-    for e in edges {
-        let (a, b) = (e[0] as usize, e[1] as usize);
-        nb[fill[a] as usize] = e[1];
-        fill[a] += 1;
-        nb[fill[b] as usize] = e[0];
-        fill[b] += 1;
+    let mut rows = vec![(0u32, 0u32); offsets[n] as usize];
+    for (k, e) in edges.iter().enumerate() {
+        for (v, w) in [(e[0], e[1]), (e[1], e[0])] {
+            rows[fill[v as usize] as usize] = (w, k as u32);
+            fill[v as usize] += 1;
+        }
     }
-    (offsets, nb)
+    (offsets, rows)
 }
 
 /// Edge lengths `(e,)` of `edges` on `positions`.
