@@ -419,7 +419,9 @@ impl Binding {
             usize::from(opt.drape.steps > 0)
         };
         // Over layers no cusp smoothing either: like the relaxation, nothing in it keeps the
-        // garment in front of the layer beneath.
+        // garment in front of the layer beneath (measured with it on outer layers too, shared
+        // pairs × 5 poses: outer cusp shares lower, male × fight02 3.26% → 2.79%, but outer
+        // edges crossing the inner 0.093% → 0.111% on average, standing02 0.31% → 0.58%).
         let smoothed = opt.cusp_steps > 0 && col.count() == 1;
         if smoothed {
             let model = state
