@@ -214,7 +214,9 @@ class Binding:
         start only, as in :meth:`dress_sequence`: the relaxation's pull toward it, in
         [0, 1], default 0), ``stretch_cap`` (single garments: edges stretched beyond it
         are shortened at the end, within what keeps the garment out of the body; default
-        0.2, 0 = off) and ``cap_passes`` (default 50), ``fabric``
+        0.2, 0 = off) and ``cap_passes`` (default 50), ``cusp_steps`` (single garments:
+        steps smoothing the sharpest folds before the closing recovery, default 6; 0 = off),
+        ``fabric``
         ('woven' | 'stretchy'), drape parameters (``dt``, ``density``,
         ``stretch_stiffness``, ``shear_stiffness``, ``bend_stiffness``, ``damping``,
         ``gravity``, ``friction``, ``cg_iterations``, ``cg_tolerance``, ``strain_passes``,

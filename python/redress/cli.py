@@ -107,7 +107,7 @@ def _options(args: argparse.Namespace) -> tuple[dict, dict]:
                                                      "relax_iterations")}
     dress_opts = {k: getattr(args, k, None) for k in (
         "clearance", "threshold", "compression", "drape_steps", "fabric", "rotation", "threads",
-        "relax_iterations", "stretch_cap")}
+        "relax_iterations", "stretch_cap", "cusp_steps")}
     return ({k: v for k, v in bind_opts.items() if v is not None},
             {k: v for k, v in dress_opts.items() if v is not None})
 
@@ -423,6 +423,8 @@ def _dress_options(p: argparse.ArgumentParser, drape: bool = True) -> None:
     p.add_argument("--stretch-cap", type=float, help="edges stretched beyond this are "
                    "shortened at the end where the body allows (default 0.2 = 20%%; 0 = off; "
                    "single garments only)")
+    p.add_argument("--cusp-steps", type=int, help="steps smoothing the sharpest folds "
+                   "(default 6; 0 = off; single garments only)")
     p.add_argument("--fabric", choices=("woven", "stretchy"), help="drape fabric preset")
     p.add_argument("--threads", type=int, help="worker threads (0 = all cores)")
     p.add_argument("--self-contact", metavar="MASK.npy",

@@ -51,6 +51,15 @@ def test_dress_default_options_keeps_topology_and_uvs(tmp_path: Path, capsys) ->
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.obj", "r.json"]  # no temp left
 
 
+def test_dress_closing_options_reach_the_core(tmp_path: Path) -> None:
+    out, rep = tmp_path / "out.obj", tmp_path / "r.json"
+    assert main(_dress_args(out) + ["--report", str(rep)]) == 0
+    assert json.loads(rep.read_text())["report"]["cusp_moves"] > 0
+    args = _dress_args(out) + ["--report", str(rep), "--cusp-steps", "0", "--stretch-cap", "0"]
+    assert main(args) == 0
+    assert json.loads(rep.read_text())["report"]["cusp_moves"] == 0
+
+
 def _bad_garment(tmp_path: Path, kind: str) -> Path:
     p = tmp_path / f"{kind}.obj"
     lines = GARMENT.read_text().splitlines()

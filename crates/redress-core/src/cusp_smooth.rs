@@ -18,8 +18,9 @@ use glam::DVec3;
 pub const CUSP_ANGLE: f64 = 40.0 * std::f64::consts::PI / 180.0;
 /// Share of the way to the neighbours' mean a marked vertex moves per step.
 pub const STEP: f64 = 0.3;
-/// Stretch a step may take an edge to when it was below it (above, no further).
-pub const STRETCH_ALLOWED: f64 = 0.1;
+/// Stretch a step may take an edge to when it was below it (above, no further); see
+/// [`CuspModel`] for the measured choice.
+pub const STRETCH_ALLOWED: f64 = 0.05;
 /// Halvings of a step before it is dropped.
 const HALVINGS: usize = 4;
 
@@ -30,10 +31,12 @@ const HALVINGS: usize = 4;
 /// vertices without the stretch guard took the cusp mean 1.33% → 0.82% but the stretch
 /// p99 mean 0.157 → 0.167 (the p99 ≤ 10% cases 6 → 3); steps along the vertex normal
 /// only left cusps (1.05%) and took edges through the body. Kept, 4 steps of 0.3 at 40°
-/// with the guard (the rest fit settled without it): cusp mean 1.33% → 0.75%, cases
-/// ≤ 1% 10 → 13, p99 mean 0.157 → 0.160 (≤ 10%: 6 → 4), crossing edges 2 → 2 in all
-/// (with the clearance 1e-5 m larger 4 → 2); 2 steps: 0.87%, 12 cases; 6 steps: 0.71%,
-/// 14 cases but 12 crossing edges.
+/// with the guard (the rest fit settled without it), 6 steps of 0.3 at 40° with
+/// [`STRETCH_ALLOWED`] 5%: cusp mean 1.33% → 0.80%, cases ≤ 1% 10 → 12, stretch p99 mean
+/// 0.157 → 0.157 (≤ 10%: 6 → 6), crossing edges 2 → 2 in all (with the clearance 1e-5 m
+/// larger 4 → 2). A looser guard smooths more and stretches more: 10% with 4 steps, cusp
+/// 0.75% (13 cases) but p99 0.160 (≤ 10%: 4); 7%, 4 steps: 0.80%, p99 0.157, 3 crossing;
+/// no slack (0%): 1.02%, 11 cases.
 #[derive(Debug, Clone)]
 pub struct CuspModel {
     /// Per interior edge, its two triangles `(p, 2)`.

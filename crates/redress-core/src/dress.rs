@@ -106,7 +106,7 @@ impl Default for DressOptions {
             inertia: 0.0,
             stretch_cap: 0.2,
             cap_passes: 50,
-            cusp_steps: 4,
+            cusp_steps: 6,
         }
     }
 }
