@@ -168,6 +168,7 @@ impl CuspModel {
 
     /// Halve the `share` of a marked vertex's step `delta` while an edge at it would end
     /// beyond both its stretch now and [`STRETCH_ALLOWED`]; drop it after [`HALVINGS`].
+    /// An edge is bad only through an end still moving, so the loop ends.
     fn hold_back(
         &self,
         x: &[DVec3],
@@ -177,7 +178,11 @@ impl CuspModel {
         share: &mut [f64],
     ) {
         let stretch = |a: DVec3, b: DVec3, l0: f64| (b - a).length() / l0 - 1.0;
-        for round in 0..=HALVINGS {
+        // After HALVINGS rounds a bad vertex's step is dropped, until none is bad: dropping
+        // one end's step can leave the other end's too long. Each round cuts a step, so
+        // this ends once every step left is safe (at worst all dropped).
+        let mut round = 0;
+        loop {
             let mut bad = Vec::new();
             for &v in marked {
                 let row = &self.rows[self.offsets[v] as usize..self.offsets[v + 1] as usize];
@@ -189,8 +194,7 @@ impl CuspModel {
                     let before = stretch(x[v], x[w], l0);
                     let after = stretch(x[v] + delta[v] * share[v], x[w] + delta[w] * share[w], l0);
                     if after > before.max(STRETCH_ALLOWED) + 1e-12 {
-                        bad.push(v);
-                        bad.push(w);
+                        bad.extend([v, w].into_iter().filter(|&u| share[u] > 0.0));
                     }
                 }
             }
@@ -200,12 +204,13 @@ impl CuspModel {
             bad.sort_unstable();
             bad.dedup();
             for v in bad {
-                share[v] = if round == HALVINGS {
+                share[v] = if round >= HALVINGS {
                     0.0
                 } else {
                     share[v] * 0.5
                 };
             }
+            round += 1;
         }
     }
 }
