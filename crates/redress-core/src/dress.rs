@@ -212,8 +212,8 @@ impl Binding {
     /// triangle (0 on the layers). A hint only sets a search's first bound, but where two
     /// triangles are equally close (a shared edge, rounded differently) it picks the one
     /// found, so a cold dress that kept the last pose's hints depended on the poses dressed
-    /// before it (found on male_casualsuit03 × standing02: one crossing edge after three
-    /// other poses, none on a fresh binding).
+    /// before it (found on male_casualsuit03 × standing02: one crossing edge on a fresh
+    /// binding, none after three other poses).
     fn first_hints(&self) -> Vec<u32> {
         let s = 1 + self.layers.len();
         let nb = self.body.mesh.faces.len() as u32;
