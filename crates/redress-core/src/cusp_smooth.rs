@@ -9,7 +9,7 @@
 //! it would take an edge at it beyond both its stretch before the step and
 //! [`STRETCH_ALLOWED`].
 
-use crate::mesh::{edge_triangles, vertex_edge_rows};
+use crate::mesh::{edge_triangles, face_normal, vertex_edge_rows};
 use crate::position_adjust::Springs;
 use glam::DVec3;
 
@@ -30,11 +30,11 @@ const HALVINGS: usize = 4;
 /// prototype first, then this, `bench/figures.py`): uniform Laplacian steps on the cusp
 /// vertices without the stretch guard took the cusp mean 1.33% → 0.82% but the stretch
 /// p99 mean 0.157 → 0.167 (the p99 ≤ 10% cases 6 → 3); steps along the vertex normal
-/// only left cusps (1.05%) and took edges through the body. Kept, 4 steps of 0.3 at 40°
-/// with the guard (the rest fit settled without it), 6 steps of 0.3 at 40° with
-/// [`STRETCH_ALLOWED`] 5%: cusp mean 1.33% → 0.80%, cases ≤ 1% 10 → 12, stretch p99 mean
-/// 0.157 → 0.157 (≤ 10%: 6 → 6), crossing edges 2 → 2 in all (with the clearance 1e-5 m
-/// larger 4 → 2). A looser guard smooths more and stretches more: 10% with 4 steps, cusp
+/// only left cusps (1.05%) and took edges through the body. Kept (the rest fit settled
+/// without it): 6 steps of 0.3 at 40° with [`STRETCH_ALLOWED`] 5%, cusp mean 1.33% →
+/// 0.81%, cases ≤ 1% 10 → 12, stretch p99 mean 0.157 → 0.157 (≤ 10%: 6 → 6), crossing
+/// edges 2 → 2 in all (with the clearance 1e-5 m larger 4 → 2, measured before the
+/// guard's last-round fix). A looser guard smooths more and stretches more: 10% with 4 steps, cusp
 /// 0.75% (13 cases) but p99 0.160 (≤ 10%: 4); 7%, 4 steps: 0.80%, p99 0.157, 3 crossing;
 /// no slack (0%): 1.02%, 11 cases.
 #[derive(Debug, Clone)]
@@ -50,11 +50,6 @@ pub struct CuspModel {
     /// Rows: vertex `v`'s `(neighbour, spring)` pairs are `rows[offsets[v]..offsets[v + 1]]`.
     offsets: Vec<u32>,
     rows: Vec<(u32, u32)>,
-}
-
-fn face_normal(x: &[DVec3], f: &[u32; 3]) -> DVec3 {
-    let [a, b, c] = f.map(|i| x[i as usize]);
-    (b - a).cross(c - a).normalize_or_zero()
 }
 
 /// Angle between two unit normals, radians (`None` if either is degenerate).

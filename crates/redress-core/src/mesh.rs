@@ -137,6 +137,13 @@ pub fn vertex_edge_rows(n: usize, edges: &[[u32; 2]]) -> (Vec<u32>, Vec<(u32, u3
     (offsets, rows)
 }
 
+/// Unit normal of triangle `f` on positions `x` (counter-clockwise seen from outside; zero
+/// for a degenerate triangle).
+pub fn face_normal(x: &[DVec3], f: &[u32; 3]) -> DVec3 {
+    let [a, b, c] = f.map(|i| x[i as usize]);
+    (b - a).cross(c - a).normalize_or_zero()
+}
+
 /// Edge lengths `(e,)` of `edges` on `positions`.
 pub fn edge_lengths(positions: &[DVec3], edges: &[[u32; 2]]) -> Vec<f64> {
     edges

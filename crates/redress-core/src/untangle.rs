@@ -4,6 +4,7 @@
 //! way again — a local Laplacian step that leaves the rest of the garment alone.
 
 use crate::bind::Anchor;
+use crate::mesh::face_normal;
 use crate::surface::Surface;
 use glam::DVec3;
 
@@ -26,11 +27,6 @@ pub fn facing(x: &[DVec3], faces: &[[u32; 3]], normals: &[DVec3]) -> Vec<i8> {
             }
         })
         .collect()
-}
-
-fn face_normal(x: &[DVec3], f: &[u32; 3]) -> DVec3 {
-    let [a, b, c] = f.map(|i| x[i as usize]);
-    (b - a).cross(c - a).normalize_or_zero()
 }
 
 /// The smooth body normal at every anchor on `body` `(n, 3)`.
