@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: all build demo test test-rust test-python lint bench bench-quick bench-sequence bench-layers clean
+.PHONY: all build demo test test-rust test-python lint bench bench-quick bench-sequence bench-layers bench-batch clean
 
 all: build
 
@@ -46,6 +46,10 @@ bench-sequence: build
 
 bench-layers: build
 	$(PY) bench/layers.py
+
+# Batch throughput (shared assets when present, else the bundled data): bench/BATCH.md.
+bench-batch: build
+	$(PY) bench/batch.py
 
 clean:
 	rm -rf target out $(VENV)

@@ -60,11 +60,14 @@ def summary(rows: list[dict]) -> str:
     p99 = np.array([r["stretch_p99"] for r in rows])
     cusp = np.array([r["cusp_share"] for r in rows])
     cross = np.array([r["crossing_edges"] for r in rows])
+    smax = np.array([r["stretch_max"] for r in rows])
+    ms = np.array([r["ms"] for r in rows])
     return (f"SUMMARY {len(rows)} cases: stretch p99 mean {p99.mean():.4f} median "
             f"{np.median(p99):.4f}, p99 <= 10% {(p99 <= 0.10).sum()}; crossing edges "
             f"{cross.sum()} in all, cases free {(cross == 0).sum()}; inside "
             f"{sum(r['inside'] for r in rows)}; cusp mean {100 * cusp.mean():.2f}% median "
-            f"{100 * np.median(cusp):.2f}%, <= 1% {(cusp <= 0.01).sum()}")
+            f"{100 * np.median(cusp):.2f}%, <= 1% {(cusp <= 0.01).sum()}; stretch max median "
+            f"{np.median(smax):.3f}, <= 25% {(smax <= 0.25).sum()}; ms median {np.median(ms):.0f}")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -8,6 +8,7 @@ MakeHuman data is +Y up, facing +Z). Arrays of points are ``(n, 3) float64``; fa
 from __future__ import annotations
 
 import os
+import re
 import warnings
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
@@ -16,7 +17,7 @@ from typing import Any, Union
 import numpy as np
 
 from . import _core
-from .errors import InvalidMeshError, MeshMismatchError, from_core
+from .errors import InvalidMeshError, InvalidOptionError, MeshMismatchError, from_core
 from .io.mesh import MeshData, read_mesh
 
 __all__ = [
@@ -225,17 +226,78 @@ class Binding:
         """
         return self._dress(self._body(body_posed), options, None)
 
-    def _dress(self, body: np.ndarray, options: dict[str, Any], warm,
-               layers: list[np.ndarray] | None = None) -> DressResult:
+    def dress_batch(self, poses: Iterable[Any] | np.ndarray, *, chunk: int | None = None,
+                    **options: Any) -> Iterator[DressResult]:
+        """Dress many poses, in parallel over the poses; yields one result per pose, in order.
+
+        Each result is bit-identical to :meth:`dress` of that pose alone (every pose is
+        dressed cold), but the cores each take a pose instead of sharing one: on 2 cores
+        1.3–1.6× the throughput of a loop of :meth:`dress` on all cores, 1.6–1.9× of one on
+        one core (the 4 shared garments × 53 poses each, ``bench/BATCH.md``).
+
+        Parameters
+        ----------
+        poses
+            A ``(k, nb, 3)`` array, or any iterable of posed bodies (paths, meshes or
+            ``(nb, 3)`` positions of the rest body's topology), read lazily.
+        chunk
+            Poses dressed together (default: 4 per core); memory holds one chunk of
+            inputs and results, whatever the number of poses.
+        **options
+            As :meth:`dress`; ``threads`` (0 = all cores) sets how many poses run at once.
+
+        Raises
+        ------
+        MeshMismatchError, InvalidMeshError
+            For a pose of the wrong vertex count or with non-finite positions, naming it
+            (``pose <index>``); the poses of earlier chunks have been yielded by then.
+        """
+        if chunk is None:
+            chunk = 4 * max(1, int(options.get("threads") or 0) or (os.cpu_count() or 1))
+        if int(chunk) < 1:
+            raise InvalidOptionError(f"chunk must be at least 1, got {chunk}")
+        options = self._with_binding_defaults(options)
+        batch: list[np.ndarray] = []
+        start = 0
+        for k, pose in enumerate(poses):
+            try:
+                batch.append(self._body(pose))
+            except (MeshMismatchError, InvalidMeshError) as exc:
+                raise type(exc)(f"pose {k}: {exc}") from None
+            if len(batch) == int(chunk):
+                yield from self._dress_chunk(batch, options, start)
+                start, batch = start + len(batch), []
+        if batch:
+            yield from self._dress_chunk(batch, options, start)
+
+    def _dress_chunk(self, bodies: list[np.ndarray], options: dict[str, Any],
+                     start: int) -> Iterator[DressResult]:
+        try:
+            outs = _call(self._core.dress_batch, np.stack(bodies), options)
+        except (MeshMismatchError, InvalidMeshError) as exc:
+            # the core counts poses from the chunk's first
+            msg = re.sub(r"\bpose (\d+)", lambda m: f"pose {start + int(m.group(1))}", str(exc))
+            raise type(exc)(msg) from None
+        for body, out in zip(bodies, outs):
+            yield self._result(body, out)
+
+    def _with_binding_defaults(self, options: dict[str, Any]) -> dict[str, Any]:
         if "relax_iterations" in self.options and "relax_iterations" not in options:
             options = {**options, "relax_iterations": self.options["relax_iterations"]}
-        out = _call(self._core.dress, body, options, warm, layers)
+        return options
+
+    def _result(self, body: np.ndarray, out: dict[str, Any]) -> DressResult:
         return DressResult(
             vertices=out["vertices"], faces=self.faces, pinched=out["pinched"],
             timings_ms=dict(out["timings_ms"]), report=dict(out["report"]),
             body_vertices=body, conformed=out["conformed"], velocities=out["velocities"],
             binding=self,
         )
+
+    def _dress(self, body: np.ndarray, options: dict[str, Any], warm,
+               layers: list[np.ndarray] | None = None) -> DressResult:
+        options = self._with_binding_defaults(options)
+        return self._result(body, _call(self._core.dress, body, options, warm, layers))
 
     def dress_sequence(
         self, frames: Iterable[np.ndarray] | np.ndarray, **options: Any

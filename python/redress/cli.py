@@ -1,9 +1,10 @@
-"""Command-line interface: ``redress dress | report | sequence | demo``.
+"""Command-line interface: ``redress dress | batch | report | sequence | demo``.
 
 Every user error (a :class:`~redress.errors.RedressError`, a missing or unreadable file)
 prints one line ``redress: error: <message>`` on stderr and exits with code 2; every file
 is written atomically, so an error never leaves a partial output. Ctrl-C exits with 130
-(``redress sequence`` first closes its output on the frames done).
+(``redress sequence`` and ``redress batch`` first close their output on the frames or
+poses done).
 """
 
 from __future__ import annotations
@@ -350,6 +351,154 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
     return 130 if interrupted else 0
 
 
+# ----------------------------------------------------------------------------- batch
+
+#: Poses held in memory between the check pass and the dressing pass (beyond it, each pose
+#: is read twice: once to check every input before anything is written, once to dress).
+BATCH_CACHE_BYTES = 512 * 2**20
+
+
+class _Poses:
+    """The posed bodies of ``redress batch``: every ``--poses`` input opened as frames,
+    one output name per pose (a mesh file's stem; a stack's stem and index)."""
+
+    def __init__(self, paths: Sequence[str], n_vertices: int) -> None:
+        from .io.frames import read_frames
+
+        self.items: list[tuple[str, str, Any, int]] = []  # (name, source, frames, index)
+        for path in paths:
+            frames = read_frames(path, n_vertices=n_vertices)
+            p = Path(path)
+            if p.is_dir():
+                names = [Path(n).stem for n in frames.names]
+            elif p.suffix.lower() in (".npz", ".npy", ".pc2") and len(frames) > 1:
+                names = [f"{p.stem}_{i:04d}" for i in range(len(frames))]
+            else:
+                names = [p.stem]
+            self.items += [(n, f"{path}" + (f"[{i}]" if len(frames) > 1 and not p.is_dir()
+                                            else ""), frames, i) for i, n in enumerate(names)]
+        seen: dict[str, str] = {}
+        for name, source, _, _ in self.items:
+            if name in seen:
+                raise InvalidOptionError(f"two poses would be written as {name!r}: "
+                                         f"{seen[name]} and {source}")
+            seen[name] = source
+        self._cache: list[np.ndarray] | None = None
+        if len(self.items) * n_vertices * 24 <= BATCH_CACHE_BYTES:
+            self._cache = []
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def check(self) -> None:
+        """Read every pose once (shape, finite values), keeping them if they fit."""
+        for _, _, frames, i in self.items:
+            v = frames[i]
+            if self._cache is not None:
+                self._cache.append(v)
+
+    def __iter__(self):
+        for k, (_, _, frames, i) in enumerate(self.items):
+            yield self._cache[k] if self._cache else frames[i]
+
+
+def _mask_beside(source: str, n: int) -> np.ndarray | None:
+    """``<stem>_selfcontact.npy`` next to a pose mesh file, if there is one."""
+    p = Path(source)
+    m = p.with_name(f"{p.stem}_selfcontact.npy")
+    return _read_mask(str(m), n) if p.is_file() and m.is_file() else None
+
+
+def _batch_summary(per_pose: list[dict], wall_s: float) -> dict:
+    out: dict[str, Any] = {"poses": len(per_pose), "wall_s": wall_s,
+                           "poses_per_second": len(per_pose) / max(wall_s, 1e-9)}
+    if per_pose:
+        for key in ("inside", "pinched", "stretch_p99", "stretch_max"):
+            vals = np.array([p["report"][key] for p in per_pose], dtype=float)
+            out[key] = {"median": float(np.median(vals)), "max": float(vals.max()),
+                        "worst_pose": per_pose[int(np.argmax(vals))]["name"]}
+        ms = np.array([p["timings_ms"]["total"] for p in per_pose])
+        out["dress_ms"] = {"median": float(np.median(ms)), "max": float(ms.max())}
+    return out
+
+
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from . import quality
+    from .api import bind
+    from .io.atomic import atomic_write
+    from .io.mesh import read_mesh, write_mesh
+
+    if args.chunk is not None and args.chunk < 1:
+        raise InvalidOptionError(f"--chunk must be at least 1, got {args.chunk}")
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    garment = read_mesh(args.garment)
+    rest = read_mesh(args.body_rest)
+    poses = _Poses(args.poses, len(rest.vertices))
+    poses.check()
+    fallback_mask = _read_mask(args.self_contact, len(rest.vertices))
+    timings["read"] = _ms(t0)
+    out = Path(args.output)
+    stacked = out.suffix.lower() == ".npz"
+    if not stacked and out.suffix:
+        raise InvalidOptionError(f"--output must be a .npz file or a folder, got {out}")
+    bind_opts, dress_opts = _options(args)
+    t0 = time.perf_counter()
+    binding = bind(garment, rest, **bind_opts)
+    timings["bind"] = _ms(t0)
+    if not stacked:
+        out.mkdir(parents=True, exist_ok=True)
+    per_pose: list[dict] = []
+    done: list[np.ndarray] = []
+    interrupted = False
+    t_start = time.perf_counter()
+    try:
+        with tqdm(total=len(poses), unit="pose", desc="dressing", file=sys.stderr,
+                  disable=args.quiet) as bar:
+            results = binding.dress_batch(iter(poses), chunk=args.chunk, **dress_opts)
+            for (name, source, _, _), result in zip(poses.items, results):
+                entry: dict[str, Any] = {"name": name, "source": source,
+                                         "timings_ms": result.timings_ms,
+                                         "report": result.report}
+                if args.figures:
+                    mask = _mask_beside(source, len(rest.vertices))
+                    mask = fallback_mask if mask is None else mask
+                    entry["figures"] = quality.figures(result, mask, exact=False)
+                    entry["self_contact_mask"] = mask is not None
+                # a pose counts as done once written: the report lists exactly those
+                if stacked:
+                    done.append(result.vertices.astype(np.float32))
+                else:
+                    path = out / f"{name}.{args.format}"
+                    write_mesh(path, result.vertices, template=garment)
+                    entry["output"] = str(path)
+                per_pose.append(entry)
+                bar.update(1)
+    except KeyboardInterrupt:
+        interrupted = True
+    wall_s = time.perf_counter() - t_start
+    timings["dress"] = 1000.0 * wall_s
+    if stacked and done:
+        names = np.array([p["name"] for p in per_pose])
+        with atomic_write(out, "wb") as f:  # uncompressed: read_frames memory-maps it
+            np.savez(f, vertices=np.stack(done), faces=garment.faces, names=names)
+    if args.report:
+        _write_json(args.report, {
+            "garment": Path(args.garment).stem, "body_rest": args.body_rest,
+            "output": str(out), "interrupted": interrupted, "n_poses": len(per_pose),
+            "options": dress_opts, "timings_ms": timings, "repair": binding.repair_report,
+            "summary": _batch_summary(per_pose, wall_s), "per_pose": per_pose})
+    s = _batch_summary(per_pose, wall_s)
+    worst = (f"; inside {int(sum(p['report']['inside'] for p in per_pose))} in all, stretch "
+             f"p99 worst {100 * s['stretch_p99']['max']:.1f} % ({s['stretch_p99']['worst_pose']})"
+             if per_pose else "")
+    print(f"{'interrupted: ' if interrupted else ''}{len(per_pose)} of {len(poses)} poses "
+          f"written to {out} ({s['poses_per_second']:.1f} poses/s){worst}", file=sys.stderr)
+    return 130 if interrupted else 0
+
+
 # ----------------------------------------------------------------------------- demo
 
 
@@ -453,6 +602,29 @@ def _parser() -> argparse.ArgumentParser:
                    help="split one garment into its connected pieces, layered")
     _dress_options(p)
     p.set_defaults(run=_cmd_dress)
+
+    p = sub.add_parser("batch", help="dress one garment onto many posed bodies, in parallel",
+                       description="Dress one garment onto many poses (each dressed cold, "
+                       "one pose per core). Every input is checked before anything is "
+                       "written; the output is a folder of meshes named after the poses "
+                       "or one .npz (vertices (k, n, 3), faces, names).")
+    p.add_argument("--garment", required=True, metavar="G", help="garment at rest")
+    p.add_argument("--body-rest", required=True, metavar="R", help="rest body mesh")
+    p.add_argument("--poses", required=True, nargs="+", metavar="P",
+                   help="posed bodies: mesh files, folders of OBJ/PLY, or .npz ('vertices') "
+                   "/ .npy / .pc2 stacks")
+    p.add_argument("--output", required=True, metavar="OUT",
+                   help="folder (one mesh per pose) or .npz")
+    p.add_argument("--format", choices=("obj", "ply"), default="obj",
+                   help="mesh format in an output folder (default obj; keeps faces, UVs)")
+    p.add_argument("--report", metavar="REPORT.json", help="per-pose figures and summary")
+    p.add_argument("--figures", action="store_true",
+                   help="also score every pose (crossing edges, cusps, clearance; a "
+                   "<pose>_selfcontact.npy beside a pose file is used)")
+    p.add_argument("--chunk", type=int, help="poses dressed together (default 4 per core)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _dress_options(p)
+    p.set_defaults(run=_cmd_batch)
 
     p = sub.add_parser("report", help="score and picture a dressed result from any tool",
                        description="Score and picture one result (--result) or several side "

@@ -1042,7 +1042,7 @@ fn check_collapsed(s: &Surface, what: &str) -> Result<()> {
     Ok(())
 }
 
-fn check_options(o: &DressOptions) -> Result<()> {
+pub(crate) fn check_options(o: &DressOptions) -> Result<()> {
     let bad = |m: String| Err(Error::InvalidOption(m));
     if !(o.clearance >= 0.0 && o.clearance < 0.1) {
         return bad(format!(

@@ -20,5 +20,16 @@ pub enum Error {
     InvalidOption(String),
 }
 
+impl Error {
+    /// The same error with `pose <k>: ` before its message (batches name the bad pose).
+    pub fn in_pose(self, k: usize) -> Error {
+        match self {
+            Error::InvalidMesh(m) => Error::InvalidMesh(format!("pose {k}: {m}")),
+            Error::Mismatch(m) => Error::Mismatch(format!("pose {k}: {m}")),
+            Error::InvalidOption(m) => Error::InvalidOption(format!("pose {k}: {m}")),
+        }
+    }
+}
+
 /// Result alias used across the core.
 pub type Result<T> = std::result::Result<T, Error>;

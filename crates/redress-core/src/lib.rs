@@ -14,6 +14,7 @@ pub mod conform;
 pub mod cusp_smooth;
 pub mod drape;
 pub mod dress;
+pub mod dress_batch;
 pub mod error;
 pub mod mesh;
 pub mod pcg;

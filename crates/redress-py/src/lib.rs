@@ -5,7 +5,7 @@
 
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
-    PyUntypedArrayMethods,
+    PyReadonlyArray3, PyUntypedArrayMethods,
 };
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
@@ -421,19 +421,65 @@ impl Binding {
                 inner.dress_layered(&posed, &ls, &opt, &mut st, w)
             })
         })?;
-        let d = PyDict::new(py);
-        d.set_item("vertices", to_py(py, &out.vertices)?)?;
-        d.set_item("velocities", to_py(py, &out.velocities)?)?;
-        d.set_item("conformed", to_py(py, &conformed)?)?;
-        d.set_item("pinched", out.pinched.clone().into_pyarray(py))?;
-        let t = PyDict::new(py);
-        for (k, v) in &out.timings_ms {
-            t.set_item(*k, *v)?;
-        }
-        d.set_item("timings_ms", t)?;
-        d.set_item("report", report_dict(py, &out)?)?;
-        Ok(d)
+        output_dict(py, &out, &conformed)
     }
+
+    /// Dress every pose of `bodies` `(k, nb, 3)` cold, in parallel over the poses (see
+    /// `Binding::dress_batch` in the core). Returns one dict per pose, as `dress`.
+    #[pyo3(signature = (bodies, options=None))]
+    fn dress_batch<'py>(
+        &self,
+        py: Python<'py>,
+        bodies: PyReadonlyArray3<'py, f64>,
+        options: Option<&Bound<'py, PyDict>>,
+    ) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        let s = bodies.shape();
+        if s[2] != 3 {
+            return Err(CoreError::new_err(format!(
+                "invalid_mesh: posed bodies must have shape (k, nb, 3), got ({}, {}, {})",
+                s[0], s[1], s[2]
+            )));
+        }
+        let a = bodies.as_array();
+        let poses: Vec<Vec<DVec3>> = (0..s[0])
+            .map(|k| {
+                (0..s[1])
+                    .map(|i| DVec3::new(a[[k, i, 0]], a[[k, i, 1]], a[[k, i, 2]]))
+                    .collect()
+            })
+            .collect();
+        let (opt, threads) = dress_options(options)?;
+        let inner = &self.inner;
+        let outs = run(py, move || {
+            with_threads(threads, || {
+                let refs: Vec<&[DVec3]> = poses.iter().map(|p| p.as_slice()).collect();
+                inner.dress_batch(&refs, &opt)
+            })
+        })?;
+        outs.iter()
+            .map(|(out, conformed)| output_dict(py, out, conformed))
+            .collect()
+    }
+}
+
+/// One dress's output as the dict `Binding.dress` returns.
+fn output_dict<'py>(
+    py: Python<'py>,
+    out: &core::DressOutput,
+    conformed: &[DVec3],
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("vertices", to_py(py, &out.vertices)?)?;
+    d.set_item("velocities", to_py(py, &out.velocities)?)?;
+    d.set_item("conformed", to_py(py, conformed)?)?;
+    d.set_item("pinched", out.pinched.clone().into_pyarray(py))?;
+    let t = PyDict::new(py);
+    for (k, v) in &out.timings_ms {
+        t.set_item(*k, *v)?;
+    }
+    d.set_item("timings_ms", t)?;
+    d.set_item("report", report_dict(py, out)?)?;
+    Ok(d)
 }
 
 /// Signed distance from `points` `(p, 3)` to a closed mesh: `(distance (p,), triangle (p,),

@@ -74,6 +74,11 @@ class FrameSequence:
     def __len__(self) -> int:
         return self._count
 
+    @property
+    def names(self) -> list[str]:
+        """One name per frame: the file names of a folder, else ``frame_<i>``."""
+        return list(self._names) if self._names else [f"frame_{i}" for i in range(self._count)]
+
     def _label(self, i: int) -> str:
         return f"{self.path}: frame {i}" + (f" ({self._names[i]})" if self._names else "")
 
