@@ -1,6 +1,6 @@
 //! Top-down construction by binned surface-area heuristic over triangle centroids.
 
-use super::{Aabb, Bvh, Node};
+use super::{Aabb, Box32, Bvh, Link};
 use crate::mesh::TriMesh;
 use glam::DVec3;
 
@@ -24,7 +24,11 @@ impl Bvh {
         let mut prims: Vec<u32> = (0..m as u32).collect();
         let mut nodes = Vec::with_capacity(2 * m / LEAF_SIZE + 1);
         build_node(&boxes, &centroids, &mut prims, 0, m, &mut nodes);
-        Bvh { nodes, prims }
+        Bvh {
+            boxes: nodes.iter().map(|(b, _)| Box32::outward(b)).collect(),
+            links: nodes.into_iter().map(|(_, l)| l).collect(),
+            prims,
+        }
     }
 }
 
@@ -34,7 +38,7 @@ fn build_node(
     prims: &mut [u32],
     start: usize,
     end: usize,
-    nodes: &mut Vec<Node>,
+    nodes: &mut Vec<(Aabb, Link)>,
 ) -> usize {
     let mut bounds = Aabb::EMPTY;
     let mut cb = Aabb::EMPTY;
@@ -43,19 +47,21 @@ fn build_node(
         cb.grow(centroids[p as usize]);
     }
     let index = nodes.len();
-    nodes.push(Node {
+    nodes.push((
         bounds,
-        start_or_right: start as u32,
-        count: (end - start) as u32,
-    });
+        Link {
+            start_or_right: start as u32,
+            count: (end - start) as u32,
+        },
+    ));
     if end - start <= LEAF_SIZE {
         return index;
     }
     let mid = split(boxes, centroids, prims, start, end, &cb);
-    nodes[index].count = 0;
+    nodes[index].1.count = 0;
     build_node(boxes, centroids, prims, start, mid, nodes);
     let right = build_node(boxes, centroids, prims, mid, end, nodes);
-    nodes[index].start_or_right = right as u32;
+    nodes[index].1.start_or_right = right as u32;
     index
 }
 

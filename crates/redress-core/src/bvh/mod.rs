@@ -7,7 +7,7 @@ pub mod build;
 pub mod refit;
 pub mod traverse;
 
-use glam::DVec3;
+use glam::{DVec3, Vec3A};
 
 /// An axis-aligned box.
 #[derive(Debug, Clone, Copy)]
@@ -49,23 +49,77 @@ impl Aabb {
     }
 }
 
-/// One node: a leaf holds triangles `prims[start..start + count]`, an inner node has its
-/// left child at `index + 1` and its right child at `right`.
+/// A node's box in single precision, rounded outward: never smaller than the exact box, so
+/// a search pruning with it never drops a candidate. Half the size of an f64 box, and its
+/// distance and slab tests run in SIMD lanes (the traversal's inner loop).
 #[derive(Debug, Clone, Copy)]
-pub struct Node {
-    /// Bounds of everything below.
-    pub bounds: Aabb,
+pub struct Box32 {
+    /// Lower corner, metres.
+    pub min: Vec3A,
+    /// Upper corner, metres.
+    pub max: Vec3A,
+}
+
+impl Box32 {
+    /// The smallest single-precision box that contains `b`.
+    pub fn outward(b: &Aabb) -> Box32 {
+        let down = |x: f64| {
+            let y = x as f32;
+            if (y as f64) > x {
+                y.next_down()
+            } else {
+                y
+            }
+        };
+        let up = |x: f64| {
+            let y = x as f32;
+            if (y as f64) < x {
+                y.next_up()
+            } else {
+                y
+            }
+        };
+        Box32 {
+            min: Vec3A::new(down(b.min.x), down(b.min.y), down(b.min.z)),
+            max: Vec3A::new(up(b.max.x), up(b.max.y), up(b.max.z)),
+        }
+    }
+
+    /// Union of two boxes (exact in single precision).
+    #[inline]
+    pub fn union(&self, o: &Box32) -> Box32 {
+        Box32 {
+            min: self.min.min(o.min),
+            max: self.max.max(o.max),
+        }
+    }
+
+    /// Squared distance from `p` to the box (0 inside), in single precision.
+    #[inline]
+    pub fn sq_distance(&self, p: Vec3A) -> f32 {
+        let d = (self.min - p).max(p - self.max).max(Vec3A::ZERO);
+        d.length_squared()
+    }
+}
+
+/// How a node continues: a leaf holds triangles `prims[start..start + count]`, an inner
+/// node has its left child at `index + 1` and its right child at `right`.
+#[derive(Debug, Clone, Copy)]
+pub struct Link {
     /// Leaf: first primitive slot; inner: index of the right child.
     pub start_or_right: u32,
     /// Number of triangles in a leaf; 0 for an inner node.
     pub count: u32,
 }
 
-/// The hierarchy. Nodes are in depth-first pre-order, so every child comes after its parent.
+/// The hierarchy. Nodes are in depth-first pre-order, so every child comes after its parent;
+/// node `i` is `boxes[i]` and `links[i]` (apart, so that the box tests touch boxes only).
 #[derive(Debug, Clone)]
 pub struct Bvh {
-    /// Nodes, root first.
-    pub nodes: Vec<Node>,
+    /// Node boxes, root first.
+    pub boxes: Vec<Box32>,
+    /// Node links, root first.
+    pub links: Vec<Link>,
     /// Triangle indices in leaf order.
     pub prims: Vec<u32>,
 }

@@ -1,9 +1,29 @@
 //! Queries: the closest point on the mesh to a point, and every crossing of a segment.
 
-use super::Bvh;
+use super::{Box32, Bvh};
 use crate::mesh::TriMesh;
 use crate::point_triangle::{closest_point_on_triangle, Feature};
-use glam::DVec3;
+use glam::{DVec3, Vec3A};
+
+/// The point `p` in single precision and the absolute slack (metres) that covers its
+/// rounding and the single-precision box arithmetic, so that box tests stay conservative.
+#[inline]
+fn single(p: DVec3) -> (Vec3A, f64) {
+    let slack = 4e-7 * (1.0 + p.abs().max_element());
+    (Vec3A::new(p.x as f32, p.y as f32, p.z as f32), slack)
+}
+
+/// The single-precision squared distance beyond which a box cannot hold a point closer than
+/// `sq_dist` (exact answers: the bound errs on the large side by the slack).
+#[inline]
+fn prune_bound(sq_dist: f64, slack: f64) -> f32 {
+    if sq_dist.is_finite() {
+        let r = sq_dist.sqrt() * (1.0 + 1e-6) + slack;
+        (r * r * (1.0 + 1e-6)) as f32
+    } else {
+        f32::INFINITY
+    }
+}
 
 /// The closest point on a mesh to a query point.
 #[derive(Debug, Clone, Copy)]
@@ -50,27 +70,30 @@ impl Bvh {
                 test(h, &mut best);
             }
         }
+        let (p32, slack) = single(p);
+        let mut bound = prune_bound(best.sq_dist, slack);
         let mut stack: [u32; 64] = [0; 64];
         let mut sp = 1usize;
         while sp > 0 {
             sp -= 1;
             let i = stack[sp] as usize;
-            let node = &self.nodes[i];
-            if node.bounds.sq_distance(p) > best.sq_dist {
+            if self.boxes[i].sq_distance(p32) > bound {
                 continue;
             }
-            if node.count > 0 {
-                let s = node.start_or_right as usize;
-                for &t in &self.prims[s..s + node.count as usize] {
+            let link = self.links[i];
+            if link.count > 0 {
+                let s = link.start_or_right as usize;
+                for &t in &self.prims[s..s + link.count as usize] {
                     test(t, &mut best);
                 }
+                bound = prune_bound(best.sq_dist, slack);
             } else {
-                let (l, r) = (i + 1, node.start_or_right as usize);
-                let dl = self.nodes[l].bounds.sq_distance(p);
-                let dr = self.nodes[r].bounds.sq_distance(p);
+                let (l, r) = (i + 1, link.start_or_right as usize);
+                let dl = self.boxes[l].sq_distance(p32);
+                let dr = self.boxes[r].sq_distance(p32);
                 // Push the far child first so the near one is searched first.
                 let (near, far, dfar) = if dl <= dr { (l, r, dr) } else { (r, l, dl) };
-                if dfar <= best.sq_dist && sp < 63 {
+                if dfar <= bound && sp < 63 {
                     stack[sp] = far as u32;
                     sp += 1;
                 }
@@ -121,19 +144,21 @@ impl Bvh {
         mut f: impl FnMut(f64, u32) -> bool,
     ) {
         let d = b - a;
-        let inv = DVec3::ONE / d;
+        let (a32, slack_a) = single(a);
+        let (b32, slack_b) = single(b);
+        let seg = SlabRay::new(a32, b32, slack_a.max(slack_b) as f32);
         let mut stack: [u32; 64] = [0; 64];
         let mut sp = 1usize;
         while sp > 0 {
             sp -= 1;
             let i = stack[sp];
-            let node = &self.nodes[i as usize];
-            if !slab(&node.bounds, a, inv) {
+            if !seg.hits(&self.boxes[i as usize]) {
                 continue;
             }
-            if node.count > 0 {
-                let s = node.start_or_right as usize;
-                for &t in &self.prims[s..s + node.count as usize] {
+            let link = self.links[i as usize];
+            if link.count > 0 {
+                let s = link.start_or_right as usize;
+                for &t in &self.prims[s..s + link.count as usize] {
                     let [p0, p1, p2] = mesh.corners(t as usize);
                     if let Some(s) = segment_triangle(a, d, p0, p1, p2) {
                         if !f(s, t) {
@@ -143,24 +168,50 @@ impl Bvh {
                 }
             } else if sp < 63 {
                 stack[sp] = i + 1;
-                stack[sp + 1] = node.start_or_right;
+                stack[sp + 1] = link.start_or_right;
                 sp += 2;
             }
         }
     }
 }
 
-/// Segment `a + s·d, s ∈ [0, 1]` against a box (slab test).
+/// A segment `a + s·(b − a), s ∈ [0, 1]` prepared for slab tests against [`Box32`]es grown
+/// by a slack that covers the single-precision rounding (so no box it touches is missed).
+struct SlabRay {
+    a: Vec3A,
+    inv: Vec3A,
+    slack: Vec3A,
+}
+
+impl SlabRay {
+    fn new(a: Vec3A, b: Vec3A, slack: f32) -> SlabRay {
+        let d = b - a;
+        // A (near) zero component gets a huge finite inverse, not ±∞: no ∞·0 NaN below.
+        let inv = Vec3A::new(inv_or_huge(d.x), inv_or_huge(d.y), inv_or_huge(d.z));
+        SlabRay {
+            a,
+            inv,
+            slack: Vec3A::splat(slack),
+        }
+    }
+
+    #[inline]
+    fn hits(&self, b: &Box32) -> bool {
+        let t1 = (b.min - self.slack - self.a) * self.inv;
+        let t2 = (b.max + self.slack - self.a) * self.inv;
+        let lo = t1.min(t2).max_element().max(0.0);
+        let hi = t1.max(t2).min_element().min(1.0);
+        lo <= hi
+    }
+}
+
 #[inline]
-fn slab(b: &super::Aabb, a: DVec3, inv: DVec3) -> bool {
-    let t1 = (b.min - a) * inv;
-    let t2 = (b.max - a) * inv;
-    let tmin = t1.min(t2);
-    let tmax = t1.max(t2);
-    let lo = tmin.x.max(tmin.y).max(tmin.z).max(0.0);
-    let hi = tmax.x.min(tmax.y).min(tmax.z).min(1.0);
-    // NaN (a zero direction component exactly on a slab face) keeps the box: conservative.
-    lo.partial_cmp(&hi) != Some(std::cmp::Ordering::Greater)
+fn inv_or_huge(x: f32) -> f32 {
+    if x.abs() > 1e-30 {
+        1.0 / x
+    } else {
+        1e30f32.copysign(x)
+    }
 }
 
 /// Möller–Trumbore: the parameter `s ∈ [0, 1]` where `a + s·d` crosses triangle `(p0, p1, p2)`.
@@ -193,18 +244,20 @@ impl Bvh {
     /// `(vertex index, a triangle using it, squared distance)`.
     pub fn closest_vertex(&self, mesh: &TriMesh, p: DVec3) -> (u32, u32, f64) {
         let mut best = (u32::MAX, u32::MAX, f64::INFINITY);
+        let (p32, slack) = single(p);
+        let mut bound = f32::INFINITY;
         let mut stack: [u32; 64] = [0; 64];
         let mut sp = 1usize;
         while sp > 0 {
             sp -= 1;
             let i = stack[sp] as usize;
-            let node = &self.nodes[i];
-            if node.bounds.sq_distance(p) > best.2 {
+            if self.boxes[i].sq_distance(p32) > bound {
                 continue;
             }
-            if node.count > 0 {
-                let s = node.start_or_right as usize;
-                for &t in &self.prims[s..s + node.count as usize] {
+            let link = self.links[i];
+            if link.count > 0 {
+                let s = link.start_or_right as usize;
+                for &t in &self.prims[s..s + link.count as usize] {
                     for &v in &mesh.faces[t as usize] {
                         let d = (mesh.positions[v as usize] - p).length_squared();
                         if d < best.2 || (d == best.2 && v < best.0) {
@@ -212,8 +265,9 @@ impl Bvh {
                         }
                     }
                 }
+                bound = prune_bound(best.2, slack);
             } else if sp < 63 {
-                stack[sp] = node.start_or_right;
+                stack[sp] = link.start_or_right;
                 stack[sp + 1] = (i + 1) as u32;
                 sp += 2;
             }
