@@ -21,12 +21,14 @@ from .errors import InvalidMeshError, InvalidOptionError, MeshMismatchError, fro
 from .io.mesh import MeshData, read_mesh
 
 __all__ = [
-    "MeshLike", "Binding", "DressResult", "bind", "dress", "as_mesh", "position_adjust", "drape",
+    "MeshLike", "Binding", "DressResult", "UNITS", "bind", "dress", "as_mesh", "unit_scale",
+    "position_adjust", "drape",
 ]
 
 MeshLike = Union[str, os.PathLike, MeshData, "trimesh.Trimesh", tuple]  # noqa: F821
 
-_BIND_KEYS = {"anchor", "clearance", "repair", "repair_iterations", "threshold", "relax_iterations"}
+_BIND_KEYS = {"anchor", "clearance", "repair", "repair_iterations", "threshold", "relax_iterations",
+              "unit"}
 #: Bind options that are also the binding's defaults for dressing.
 _SHARED_KEYS = {"clearance", "threshold", "relax_iterations"}
 
@@ -75,6 +77,45 @@ def _call(fn, *args, **kwargs):
         return fn(*args, **kwargs)
     except _core.CoreError as exc:
         raise from_core(exc) from None
+
+
+#: Metres per unit of the length units :func:`bind` understands by name.
+UNITS = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048}
+
+#: Rest bodies shorter or taller than this (metres) get a warning that the unit looks wrong.
+PLAUSIBLE_HEIGHT_M = (0.3, 3.0)
+
+
+def unit_scale(unit: str | float) -> float:
+    """Metres per unit of ``unit``: a name of :data:`UNITS` or a positive number."""
+    if isinstance(unit, str):
+        if unit not in UNITS:
+            raise InvalidOptionError(f"unit must be one of {sorted(UNITS)} or metres per unit, "
+                                     f"got {unit!r}")
+        return UNITS[unit]
+    try:
+        scale = float(unit)
+    except (TypeError, ValueError):
+        raise InvalidOptionError(f"unit must be a name or a number, got {unit!r}") from None
+    if not (np.isfinite(scale) and scale > 0):
+        raise InvalidOptionError(f"unit must be positive metres per unit, got {unit!r}")
+    return scale
+
+
+def _check_height(body: MeshData, scale: float, unit: str | float) -> None:
+    """Warn when the rest body's height in metres suggests another unit."""
+    if not len(body.vertices):
+        return
+    height = float(np.ptp(body.vertices, axis=0).max()) * scale
+    lo, hi = PLAUSIBLE_HEIGHT_M
+    if lo <= height <= hi:
+        return
+    raw = height / scale
+    guess = min(UNITS, key=lambda name: abs(np.log(raw * UNITS[name] / 1.7)))
+    fits = lo <= raw * UNITS[guess] <= hi
+    hint = f"; the meshes look like {guess!r}: pass unit={guess!r}" if fits else ""
+    warnings.warn(f"the rest body is {height:.3g} m tall with unit={unit!r}{hint} (lengths, "
+                  "clearances and the drape's physics are in metres)", stacklevel=4)
 
 
 @dataclass
@@ -151,15 +192,22 @@ class Binding:
         self.garment = garment
         self.body_rest = body_rest
         self.options = dict(options)
+        unit = self.options.get("unit", "m")
+        #: Metres per unit of the meshes given and returned (``unit`` option; 1 for metres).
+        self.unit_scale = unit_scale(unit)
+        _check_height(body_rest, self.unit_scale, unit)
         open_edges = _open_edge_count(body_rest.faces)
         if open_edges:
             warnings.warn(
                 f"the rest body is not closed ({open_edges} edges with one triangle): "
                 "inside/outside near its holes is unreliable", stacklevel=3,
             )
+        k = self.unit_scale
+        core_options = {key: v for key, v in options.items() if key != "unit"}
+        core_layers = None if layers is None else [(v * k, f) for v, f in layers]
         self._core = _call(
-            _core.Binding, garment.vertices, garment.faces, body_rest.vertices,
-            body_rest.faces, options, layers,
+            _core.Binding, garment.vertices * k, garment.faces, body_rest.vertices * k,
+            body_rest.faces, core_options, core_layers,
         )
 
     @property
@@ -174,8 +222,8 @@ class Binding:
 
     @property
     def bound_vertices(self) -> np.ndarray:
-        """The garment after the rest repair ``(n, 3)``, metres."""
-        return self._core.bound_vertices
+        """The garment after the rest repair ``(n, 3)``, in the meshes' unit."""
+        return self._core.bound_vertices / self.unit_scale
 
     @property
     def edges(self) -> np.ndarray:
@@ -184,13 +232,13 @@ class Binding:
 
     @property
     def repair_report(self) -> dict[str, Any]:
-        """How much the rest repair moved the garment (counts, metres)."""
+        """How much the rest repair moved the garment (counts; distances in metres)."""
         return dict(self._core.repair_report)
 
     @property
     def anchors(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The distance map: body triangle ``(n,)``, barycentric ``(n, 3)``, local offset
-        ``(n, 3)`` (tangent, bitangent, normal; metres)."""
+        ``(n, 3)`` (tangent, bitangent, normal; metres, whatever the meshes' unit)."""
         return self._core.anchors
 
     def _body(self, body_posed: Any) -> np.ndarray:
@@ -273,7 +321,7 @@ class Binding:
     def _dress_chunk(self, bodies: list[np.ndarray], options: dict[str, Any],
                      start: int) -> Iterator[DressResult]:
         try:
-            outs = _call(self._core.dress_batch, np.stack(bodies), options)
+            outs = _call(self._core.dress_batch, np.stack(bodies) * self.unit_scale, options)
         except (MeshMismatchError, InvalidMeshError) as exc:
             # the core counts poses from the chunk's first
             msg = re.sub(r"\bpose (\d+)", lambda m: f"pose {start + int(m.group(1))}", str(exc))
@@ -287,17 +335,23 @@ class Binding:
         return options
 
     def _result(self, body: np.ndarray, out: dict[str, Any]) -> DressResult:
+        """A result in the meshes' unit from the core's output (metres)."""
+        k = 1.0 / self.unit_scale
         return DressResult(
-            vertices=out["vertices"], faces=self.faces, pinched=out["pinched"],
+            vertices=out["vertices"] * k, faces=self.faces, pinched=out["pinched"],
             timings_ms=dict(out["timings_ms"]), report=dict(out["report"]),
-            body_vertices=body, conformed=out["conformed"], velocities=out["velocities"],
-            binding=self,
+            body_vertices=body, conformed=out["conformed"] * k,
+            velocities=out["velocities"] * k, binding=self,
         )
 
     def _dress(self, body: np.ndarray, options: dict[str, Any], warm,
                layers: list[np.ndarray] | None = None) -> DressResult:
         options = self._with_binding_defaults(options)
-        return self._result(body, _call(self._core.dress, body, options, warm, layers))
+        k = self.unit_scale
+        if k != 1.0:
+            warm = None if warm is None else tuple(np.asarray(a) * k for a in warm)
+            layers = None if layers is None else [np.asarray(v) * k for v in layers]
+        return self._result(body, _call(self._core.dress, body * k, options, warm, layers))
 
     def dress_sequence(
         self, frames: Iterable[np.ndarray] | np.ndarray, **options: Any
@@ -361,6 +415,10 @@ def bind(garment: MeshLike, body_rest: MeshLike, **options: Any) -> Binding:
     garment, body_rest
         A path, a ``trimesh.Trimesh``, a :class:`MeshData` or ``(vertices, faces)``.
     **options
+        ``unit`` (the meshes' length unit: 'm' (default), 'dm', 'cm', 'mm', 'in', 'ft' or
+        metres per unit; every mesh given to and returned by the binding is in it, while
+        clearances, reported distances and the drape's physics stay in metres — a rest
+        body that is not 0.3–3 m tall in that unit gets a warning naming the likely one),
         ``anchor`` ('surface' | 'vertex'), ``clearance`` (m, default 0.002), ``repair``
         (default True), ``repair_iterations``, ``threshold``, ``relax_iterations``
         (default 40: the strain relaxation the rest fit is settled with; given here, it is

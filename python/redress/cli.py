@@ -105,7 +105,7 @@ def _posed(path: str, rest: Any) -> np.ndarray:
 def _options(args: argparse.Namespace) -> tuple[dict, dict]:
     """(bind options, dress options) given on the command line."""
     bind_opts = {k: getattr(args, k, None) for k in ("clearance", "threshold", "anchor",
-                                                     "relax_iterations")}
+                                                     "relax_iterations", "unit")}
     dress_opts = {k: getattr(args, k, None) for k in (
         "clearance", "threshold", "compression", "drape_steps", "fabric", "rotation", "threads",
         "relax_iterations", "stretch_cap", "cusp_steps")}
@@ -227,14 +227,17 @@ def _cmd_report(args: argparse.Namespace) -> int:
         paths, labels = [args.result], [Path(args.result).stem]
     else:
         raise InvalidOptionError("give --result RESULT.obj or --compare A.obj B.obj")
+    from .api import unit_scale
+
+    scale = unit_scale(args.unit if args.unit is not None else "m")
     results, sds, figs = {}, {}, {}
     for label, p in zip(labels, paths):
         v = read_mesh(p).vertices
         if v.shape != garment.vertices.shape:
             raise MeshMismatchError(
                 f"result {p} has {len(v)} vertices but the garment has {len(garment.vertices)}")
-        fig = figures_for_vertices(v, garment, body_v, body_f, mask)
-        results[label], sds[label] = v, signed_distance(body_v, body_f, v)[0]
+        fig = figures_for_vertices(v, garment, body_v, body_f, mask, unit=args.unit)
+        results[label], sds[label] = v, signed_distance(body_v, body_f, v)[0] * scale
         figs[label] = fig
     gname, pose = Path(args.garment).stem, Path(args.body_posed).stem
     if args.compare:
@@ -270,10 +273,11 @@ def _bound_points(anchors: tuple, body_v: np.ndarray, body_f: np.ndarray) -> np.
 
 
 def temporal_p99_mm(prev_garment: np.ndarray, garment: np.ndarray, prev_bound: np.ndarray,
-                    bound: np.ndarray) -> float:
-    """p99 over vertices of |garment displacement - bound body point displacement|, mm."""
+                    bound: np.ndarray, unit_scale: float = 1.0) -> float:
+    """p99 over vertices of |garment displacement - bound body point displacement|, mm
+    (positions in a unit of ``unit_scale`` metres)."""
     d = (garment - prev_garment) - (bound - prev_bound)
-    return float(1000.0 * np.percentile(np.linalg.norm(d, axis=1), 99))
+    return float(1000.0 * unit_scale * np.percentile(np.linalg.norm(d, axis=1), 99))
 
 
 def _summary(per_frame: list[dict]) -> dict:
@@ -323,7 +327,7 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
                 fig = quality.figures(result, mask, exact=args.exact)
                 bound = _bound_points(binding.anchors, result.body_vertices, rest.faces)
                 temporal = None if prev is None else temporal_p99_mm(
-                    prev[0], result.vertices, prev[1], bound)
+                    prev[0], result.vertices, prev[1], bound, binding.unit_scale)
                 sink.append(result.vertices)
                 per_frame.append({"frame": len(per_frame), "timings_ms": {
                     **result.timings_ms, "total": dress_ms}, "figures": fig,
@@ -553,7 +557,27 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 # ----------------------------------------------------------------------------- parser
 
 
+def _unit(text: str) -> str | float:
+    """``--unit``: a unit name or metres per unit."""
+    from .api import UNITS
+
+    if text in UNITS:
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"use one of {', '.join(UNITS)} or metres per unit, not {text!r}") from None
+
+
+def _unit_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--unit", type=_unit, metavar="U",
+                   help="length unit of the meshes: m (default), dm, cm, mm, in, ft or metres "
+                   "per unit (clearances and reported distances stay in metres / mm)")
+
+
 def _dress_options(p: argparse.ArgumentParser, drape: bool = True) -> None:
+    _unit_option(p)
     p.add_argument("--clearance", type=float, help="garment/body clearance in metres "
                    "(default 0.002)")
     p.add_argument("--threshold", type=float, help="largest edge stretch position adjustment "
@@ -639,6 +663,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--self-contact", metavar="MASK.npy", help="(nb,) bool self-contact mask")
     p.add_argument("--max-strain", type=float, default=1.2,
                    help="top of the strain colour scale, l/l0 (default 1.2)")
+    _unit_option(p)
     p.set_defaults(run=_cmd_report)
 
     p = sub.add_parser("sequence", help="dress a garment onto a sequence of body frames",

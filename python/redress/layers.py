@@ -183,7 +183,10 @@ class PiecesBinding:
         labels = connected_pieces(mesh.faces, len(mesh.vertices))
         n_pieces = int(labels.max()) + 1
         d, _, _ = _call(_core.signed_distance, body_rest.vertices, body_rest.faces, mesh.vertices)
-        depth = _overlap_depth(mesh, labels, n_pieces, np.abs(d))
+        from .api import unit_scale
+
+        reach = 0.03 / unit_scale(options.get("unit", "m"))  # 3 cm in the meshes' unit
+        depth = _overlap_depth(mesh, labels, n_pieces, np.abs(d), reach)
         self.order = list(order) if order is not None else list(np.argsort(depth, kind="stable"))
         if sorted(self.order) != list(range(n_pieces)):
             raise InvalidOptionError(f"order must be a permutation of the {n_pieces} pieces")
@@ -236,6 +239,7 @@ class _WholeMesh:
         self.bound_vertices = bound
         self.body_rest = layers.body_rest
         self.options = layers.bindings[0].options
+        self.unit_scale = layers.bindings[0].unit_scale
         from .report.strain import edges
 
         self.edges = edges(mesh.faces)
@@ -244,7 +248,7 @@ class _WholeMesh:
 def _overlap_depth(mesh: MeshData, labels: np.ndarray, n_pieces: int, body_distance: np.ndarray,
                    reach: float = 0.03) -> list[float]:
     """Per piece, its mean distance to the body where it overlaps another piece (vertices
-    within ``reach`` m of another piece's surface): the piece farther out there is the outer
+    within ``reach`` (the meshes' unit) of another piece's surface): the piece farther out there is the outer
     one. A piece that overlaps nothing gets its mean distance over all its vertices."""
     near = np.zeros(len(mesh.vertices), dtype=bool)
     for q in range(n_pieces):

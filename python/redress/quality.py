@@ -64,20 +64,22 @@ def fit_maps(result: DressResult) -> FitMaps:
     """
     b = result.binding
     sd, _, _ = signed_distance(result.body_vertices, b.body_rest.faces, result.vertices)
+    sd = sd * getattr(b, "unit_scale", 1.0)  # metres, whatever the meshes' unit
     maps = _fit_maps(b.rest_vertices, result.vertices, result.faces, sd, result.pinched)
     maps.cusp_share = cusp_share(b.bound_vertices, result.vertices, result.faces)
     return maps
 
 
 def _reference(binding: Binding | MeshData) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                     np.ndarray, float]:
-    """(rest vertices, faces, edges, cusp reference, clearance) of a binding or rest garment."""
+                                                     np.ndarray, float, float]:
+    """(rest vertices, faces, edges, cusp reference, clearance, metres per unit) of a
+    binding or rest garment."""
     if isinstance(binding, MeshData):
         v = np.asarray(binding.vertices, dtype=np.float64)
-        return v, binding.faces, unique_edges(binding.faces), v, DEFAULT_CLEARANCE
+        return v, binding.faces, unique_edges(binding.faces), v, DEFAULT_CLEARANCE, 1.0
     clearance = float(binding.options.get("clearance", DEFAULT_CLEARANCE))
     return (binding.rest_vertices, binding.faces, np.asarray(binding.edges),
-            binding.bound_vertices, clearance)
+            binding.bound_vertices, clearance, binding.unit_scale)
 
 
 def figures_for_vertices(
@@ -90,6 +92,7 @@ def figures_for_vertices(
     pinched: np.ndarray | None = None,
     clearance: float | None = None,
     exact: bool = True,
+    unit: str | float | None = None,
 ) -> dict[str, Any]:
     """Quality figures of a posed garment ``vertices`` ``(n, 3)`` on a posed body.
 
@@ -113,6 +116,9 @@ def figures_for_vertices(
     exact : bool
         ``True``: inside = generalized winding number > 0.5 (robust, slower); ``False``:
         inside = negative signed distance (pseudo-normal sign).
+    unit : str or float, optional
+        Length unit of the meshes (as :func:`redress.bind`; default: the binding's, metres
+        for a rest garment); distances are reported in metres / millimetres regardless.
 
     Returns
     -------
@@ -124,8 +130,12 @@ def figures_for_vertices(
         ``max(clearance - distance, 0)``), ``min_distance_mm``, ``cusp_share``, ``nan``,
         ``n_vertices``, ``n_edges``.
     """
-    rest, faces, edges, cusp_ref, clr = _reference(binding)
+    rest, faces, edges, cusp_ref, clr, scale = _reference(binding)
     clr = clr if clearance is None else float(clearance)
+    if unit is not None:
+        from .api import unit_scale
+
+        scale = unit_scale(unit)
     g = np.asarray(vertices, dtype=np.float64)
     if g.shape != rest.shape:
         raise MeshMismatchError(f"garment has shape {g.shape}, the rest garment {rest.shape}")
@@ -136,6 +146,7 @@ def figures_for_vertices(
         raise MeshMismatchError(f"pinched has shape {pin.shape}, need ({len(g)},)")
     finite = np.isfinite(g).all(axis=1)
     dist, tri, _ = signed_distance(bv, bf, g)
+    dist = dist * scale  # metres
     zone = np.zeros(len(g), dtype=bool)
     if mask is not None:
         m = np.asarray(mask, dtype=bool).ravel()
