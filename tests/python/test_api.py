@@ -219,6 +219,13 @@ def test_bad_input_raises_typed_errors(tmp_path, bindings) -> None:
     # A collapsed pose (every triangle flat) is refused, not dressed for seconds.
     with pytest.raises(redress.InvalidMeshError, match="zero area"):
         bindings["female_sportsuit01"].dress(np.zeros_like(body.vertices))
+    # So is one shrunk to a blob, or another body's size (seconds of garbage before).
+    rng = np.random.default_rng(0)
+    blob = body.vertices.mean(0) + 0.001 * rng.normal(size=body.vertices.shape)
+    with pytest.raises(redress.InvalidMeshError, match=r"0\.\d+× as long .* not a pose"):
+        bindings["female_sportsuit01"].dress(blob)
+    with pytest.raises(redress.InvalidMeshError, match="3.000× as long"):
+        bindings["female_sportsuit01"].dress(3.0 * body.vertices)
 
 
 def _transition(body: str) -> np.ndarray:

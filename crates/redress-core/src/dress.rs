@@ -265,6 +265,7 @@ impl Binding {
         }
         state.body.set_positions(posed, "posed body")?;
         check_collapsed(&state.body, "posed body")?;
+        check_scale(&self.body, &state.body, "posed body")?;
         for (k, (l, p)) in state.layers.iter_mut().zip(layers).enumerate() {
             l.set_positions(p, &format!("posed layer {k}"))?;
         }
@@ -1037,6 +1038,34 @@ fn check_collapsed(s: &Surface, what: &str) -> Result<()> {
     if m > 0 && flat as f64 > MAX_COLLAPSED_SHARE * m as f64 {
         return Err(Error::InvalidMesh(format!(
             "{what} has {flat} of {m} triangles with zero area: a collapsed pose?"
+        )));
+    }
+    Ok(())
+}
+
+/// How much longer or shorter than the rest body's a pose's edges may be on average: a pose
+/// keeps its limbs' lengths, so beyond this the positions are of something else (another
+/// unit, another body, an export that collapsed: dressing one took 11 s for nothing).
+const POSE_SCALE_RANGE: (f64, f64) = (0.5, 2.0);
+
+/// Mean length of the triangle sides of `s` (interior edges counted twice).
+fn mean_side(s: &Surface) -> f64 {
+    let m = s.mesh.faces.len().max(1) as f64;
+    let total: f64 = (0..s.mesh.faces.len())
+        .map(|t| {
+            let [a, b, c] = s.mesh.corners(t);
+            (b - a).length() + (c - b).length() + (a - c).length()
+        })
+        .sum();
+    total / (3.0 * m)
+}
+
+fn check_scale(rest: &Surface, posed: &Surface, what: &str) -> Result<()> {
+    let ratio = mean_side(posed) / mean_side(rest);
+    if !(POSE_SCALE_RANGE.0..=POSE_SCALE_RANGE.1).contains(&ratio) {
+        return Err(Error::InvalidMesh(format!(
+            "{what} has edges {ratio:.3}× as long as the rest body's on average: not a pose \
+             of that body (another unit, or a collapsed export?)"
         )));
     }
     Ok(())
