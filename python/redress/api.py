@@ -22,7 +22,7 @@ from .io.mesh import MeshData, read_mesh
 
 __all__ = [
     "MeshLike", "Binding", "DressResult", "UNITS", "bind", "dress", "as_mesh", "unit_scale",
-    "position_adjust", "drape",
+    "signed_volume", "position_adjust", "drape",
 ]
 
 MeshLike = Union[str, os.PathLike, MeshData, "trimesh.Trimesh", tuple]  # noqa: F821
@@ -100,6 +100,26 @@ def unit_scale(unit: str | float) -> float:
     if not (np.isfinite(scale) and scale > 0):
         raise InvalidOptionError(f"unit must be positive metres per unit, got {unit!r}")
     return scale
+
+
+def signed_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """Volume enclosed by a closed mesh ``(n, 3)`` / ``(m, 3)``, in the vertices' unit
+    cubed: positive when its triangles wind counter-clockwise seen from outside."""
+    v = np.asarray(vertices, dtype=np.float64)
+    a, b, c = (v[np.asarray(faces)[:, k]] for k in range(3))
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+
+
+def _outward(body: MeshData, what: str) -> MeshData:
+    """``body`` with its triangles wound outward: flipped, with a warning, if they face in."""
+    vol = signed_volume(body.vertices, body.faces)
+    if vol >= 0:
+        return body
+    warnings.warn(f"the {what}'s triangles face inward (signed volume {vol:.4g}): using them "
+                  "flipped", stacklevel=4)
+    return MeshData(body.vertices, body.faces[:, ::-1].copy(), body.texcoords,
+                    None if body.face_texcoords is None else body.face_texcoords[:, ::-1].copy(),
+                    body.normals, body.path)
 
 
 def _check_height(body: MeshData, scale: float, unit: str | float) -> None:
@@ -190,6 +210,9 @@ class Binding:
 
             raise InvalidOptionError(f"unknown bind option(s): {sorted(unknown)}")
         self.garment = garment
+        # Inside and outside come from the body's winding: an inside-out body (a mirrored
+        # export) put 1624 of female_sportsuit01's 1797 vertices inside it in fight02.
+        body_rest = _outward(body_rest, "rest body")
         self.body_rest = body_rest
         self.options = dict(options)
         unit = self.options.get("unit", "m")

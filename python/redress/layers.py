@@ -75,6 +75,9 @@ class LayeredBinding:
             raise InvalidOptionError("bind_layers needs at least one garment")
         if not 0.0 <= layer_clearance < 0.1:
             raise InvalidOptionError(f"layer_clearance must be in [0, 0.1) m, got {layer_clearance}")
+        from .api import _outward
+
+        body_rest = _outward(body_rest, "rest body")  # once here, not once per layer
         self.body_rest = body_rest
         self.layer_clearance = layer_clearance
         self.bindings: list[Binding] = []

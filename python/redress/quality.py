@@ -8,6 +8,7 @@ the per-vertex maps of :mod:`redress.report`. The numpy oracle of the same figur
 
 from __future__ import annotations
 
+import warnings
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -141,6 +142,12 @@ def figures_for_vertices(
         raise MeshMismatchError(f"garment has shape {g.shape}, the rest garment {rest.shape}")
     bv = np.ascontiguousarray(body_vertices, dtype=np.float64)
     bf = np.ascontiguousarray(body_faces, dtype=np.int64)
+    from .api import signed_volume
+
+    if len(bf) and signed_volume(bv, bf) < 0:  # inside and outside follow the winding
+        warnings.warn("the posed body's triangles face inward: scoring with them flipped",
+                      stacklevel=2)
+        bf = np.ascontiguousarray(bf[:, ::-1])
     pin = np.zeros(len(g), bool) if pinched is None else np.asarray(pinched, bool).ravel()
     if pin.shape != (len(g),):
         raise MeshMismatchError(f"pinched has shape {pin.shape}, need ({len(g)},)")

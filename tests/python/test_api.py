@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import redress
-from redress.quality import figures
+from redress.quality import figures, figures_for_vertices
 
 DATA = Path(redress.__file__).parent / "data"
 CASES = [("female", "female_sportsuit01"), ("male", "male_casualsuit03")]
@@ -291,3 +291,19 @@ def test_last_recovery_leaves_few_edges_through_the_body(body: str, garment: str
         assert q["inside"] == 0
         total += q["crossing_edges"]
     assert total <= most
+
+
+def test_an_inside_out_rest_body_is_flipped_with_a_warning(bindings) -> None:
+    body = redress.read_mesh(DATA / "female" / "rest.obj")
+    pose = redress.read_mesh(DATA / "female" / "fight01.obj")
+    g = redress.read_mesh(DATA / "female" / "female_sportsuit01.obj")
+    inside_out = (body.vertices, body.faces[:, ::-1].copy())
+    with pytest.warns(UserWarning, match="face inward"):
+        b = redress.bind(g, inside_out)
+    assert np.array_equal(b.body_rest.faces, body.faces)
+    r = b.dress(pose, drape_steps=0)
+    ref = bindings["female_sportsuit01"].dress(pose, drape_steps=0)
+    assert np.array_equal(r.vertices, ref.vertices)
+    with pytest.warns(UserWarning, match="face inward"):
+        f = figures_for_vertices(r.vertices, b, pose.vertices, pose.faces[:, ::-1])
+    assert f["inside"] == figures_for_vertices(r.vertices, b, pose.vertices, pose.faces)["inside"]
