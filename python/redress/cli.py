@@ -456,6 +456,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
     per_pose: list[dict] = []
     done: list[np.ndarray] = []
+    report_entries: list[Any] = []
+    gname = Path(args.garment).stem
     interrupted = False
     t_start = time.perf_counter()
     try:
@@ -466,11 +468,13 @@ def _cmd_batch(args: argparse.Namespace) -> int:
                 entry: dict[str, Any] = {"name": name, "source": source,
                                          "timings_ms": result.timings_ms,
                                          "report": result.report}
-                if args.figures:
+                if args.figures or args.report_dir:
                     mask = _mask_beside(source, len(rest.vertices))
                     mask = fallback_mask if mask is None else mask
                     entry["figures"] = quality.figures(result, mask, exact=False)
                     entry["self_contact_mask"] = mask is not None
+                if args.report_dir:
+                    report_entries.append(_entry(gname, name, result, entry["figures"]))
                 # a pose counts as done once written: the report lists exactly those
                 if stacked:
                     done.append(result.vertices.astype(np.float32))
@@ -488,9 +492,15 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         names = np.array([p["name"] for p in per_pose])
         with atomic_write(out, "wb") as f:  # uncompressed: read_frames memory-maps it
             np.savez(f, vertices=np.stack(done), faces=garment.faces, names=names)
+    if report_entries:
+        from .report import write_fit_report
+
+        html = write_fit_report(args.report_dir, report_entries[:len(per_pose)],
+                                title=f"redress batch: {gname} in {len(per_pose)} poses")
+        print(f"fit report: {html}", file=sys.stderr)
     if args.report:
         _write_json(args.report, {
-            "garment": Path(args.garment).stem, "body_rest": args.body_rest,
+            "garment": gname, "body_rest": args.body_rest,
             "output": str(out), "interrupted": interrupted, "n_poses": len(per_pose),
             "options": dress_opts, "timings_ms": timings, "repair": binding.repair_report,
             "summary": _batch_summary(per_pose, wall_s), "per_pose": per_pose})
@@ -645,6 +655,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--figures", action="store_true",
                    help="also score every pose (crossing edges, cusps, clearance; a "
                    "<pose>_selfcontact.npy beside a pose file is used)")
+    p.add_argument("--report-dir", metavar="DIR", help="write the fit report of every pose "
+                   "(strain, curvature and clearance pictures, HTML table; about 1 s a pose)")
     p.add_argument("--chunk", type=int, help="poses dressed together (default 4 per core)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _dress_options(p)

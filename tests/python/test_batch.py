@@ -93,6 +93,15 @@ def test_batch_cli_writes_one_mesh_per_pose(tmp_path: Path, poses: np.ndarray) -
     assert data["summary"]["inside"]["max"] == 0
 
 
+def test_batch_cli_fit_report_shows_every_pose(tmp_path: Path) -> None:
+    rdir = tmp_path / "rep"
+    assert main(_batch_args(tmp_path / "out", RUN, FIGHT) + ["--report-dir", str(rdir)]) == 0
+    html = (rdir / "report.html").read_text()
+    for pose in ("run01", "fight01"):
+        assert (rdir / f"female_sportsuit01__{pose}_strain.png").is_file()
+        assert f"female_sportsuit01__{pose}_strain.png" in html
+
+
 def test_batch_cli_npz_output_reads_back(tmp_path: Path) -> None:
     out = tmp_path / "all.npz"
     assert main(_batch_args(out, RUN, FIGHT)) == 0
