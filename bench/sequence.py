@@ -131,11 +131,19 @@ def run_case(body: str, garment: str, seq: str, options: dict) -> dict:
     last = len(frames) - 1
 
     b_warm = redress.bind(gpath, rest)
-    t0 = time.perf_counter()
-    warm = _walk(b_warm, b_warm.dress_sequence(frames, **options), frames, mask, last)
-    wall_warm = time.perf_counter() - t0
     b_cold = redress.bind(gpath, rest)
-    cold = _walk(b_cold, (b_cold.dress(f) for f in frames), frames, mask, last)
+    # Each frame's cold dress right after its warm one: the machine's load drifts over
+    # seconds (±25% here), and the warm/cold ratio is only fair under the same load.
+    cold_results = []
+
+    def warm_then_cold() -> Iterator:
+        for k, r in enumerate(b_warm.dress_sequence(frames, **options)):
+            cold_results.append(b_cold.dress(frames[k]))
+            yield r
+
+    warm = _walk(b_warm, warm_then_cold(), frames, mask, last)
+    wall_warm = sum(r["total_ms"] for r in warm) / 1000.0
+    cold = _walk(b_cold, iter(cold_results), frames, mask, last)
 
     for w, c in zip(warm, cold):
         w["meets"] = _meets(w["figures"], c["figures"])
@@ -255,8 +263,9 @@ def write_markdown(path: Path, data: dict) -> None:
          "rest, frame 23 = pose); figures `redress.quality.figures(exact=False)`, the last "
          "frame with `poses/<pose>_selfcontact.npy`, the others unmasked.",
          "- Cold = a fresh `binding.dress(frame)` per frame (its own binding); warm = "
-         "`binding.dress_sequence(frames)`. Times are `timings_ms['total']`, median over "
-         "frames 1–23.", "",
+         "`binding.dress_sequence(frames)`, each frame's cold dress run right after its "
+         "warm one (so both see the same machine load). Times are `timings_ms['total']`, "
+         "median over frames 1–23.", "",
          "## Acceptance", "",
          "| garment × sequence | max temporal p99 mm (≤ 5) | warm / cold median ms (≤ ½) | "
          "frame-0 max / p99 mm (≤ 1) | every frame meets single-pose figures |",

@@ -1048,17 +1048,21 @@ fn check_collapsed(s: &Surface, what: &str) -> Result<()> {
 /// unit, another body, an export that collapsed: dressing one took 11 s for nothing).
 const POSE_SCALE_RANGE: (f64, f64) = (0.5, 2.0);
 
-/// Mean length of the triangle sides of `s` (interior edges counted twice).
+/// Mean length of the triangle sides of `s` (interior edges counted twice), over every
+/// [`SCALE_STRIDE`]-th triangle: a size check needs no more, and it runs every pose.
 fn mean_side(s: &Surface) -> f64 {
-    let m = s.mesh.faces.len().max(1) as f64;
-    let total: f64 = (0..s.mesh.faces.len())
+    let (total, count) = (0..s.mesh.faces.len())
+        .step_by(SCALE_STRIDE)
         .map(|t| {
             let [a, b, c] = s.mesh.corners(t);
             (b - a).length() + (c - b).length() + (a - c).length()
         })
-        .sum();
-    total / (3.0 * m)
+        .fold((0.0, 0usize), |(sum, k), l| (sum + l, k + 3));
+    total / count.max(1) as f64
 }
+
+/// See [`mean_side`].
+const SCALE_STRIDE: usize = 8;
 
 fn check_scale(rest: &Surface, posed: &Surface, what: &str) -> Result<()> {
     let ratio = mean_side(posed) / mean_side(rest);
