@@ -255,9 +255,9 @@ def write_markdown(path: Path, data: dict) -> None:
          "[`sequence_results.json`](sequence_results.json).", "",
          f"- Machine: {data['machine']}", f"- Date: {data['date']}",
          f"- Options: `{json.dumps(data['options'])}` (sequence budget defaults of "
-         "`Binding.dress_sequence` unless given: `sequence_rounds=1`, "
+         "`Binding.dress_sequence` unless given: `sequence_rounds=0`, "
          "`sequence_adjust_passes=20`, `sequence_drape_steps=1`, `sequence_relax_iterations=15`, "
-         "`sequence_inertia=0.15`; "
+         "`sequence_inertia=0.08`; "
          "frame 0 is a full dress)",
          "- Data: `makehuman/<body>/sequences/<pose>_transition.npz` (24 frames, frame 0 = "
          "rest, frame 23 = pose); figures `redress.quality.figures(exact=False)`, the last "

@@ -303,8 +303,8 @@ class Binding:
 
         Each result is bit-identical to :meth:`dress` of that pose alone (every pose is
         dressed cold), but the cores each take a pose instead of sharing one: on 2 cores
-        1.3–1.6× the throughput of a loop of :meth:`dress` on all cores, 1.6–1.9× of one on
-        one core (the 4 shared garments × 53 poses each, ``bench/BATCH.md``).
+        1.4–1.8× the throughput of a loop of :meth:`dress` on all cores, 1.6–2.2× of one on
+        one core (the 4 shared garments × 53 poses each, ``bench/BATCH.md``; noisy machine).
 
         Parameters
         ----------
@@ -384,8 +384,9 @@ class Binding:
         ``frames`` is a ``(f, nb, 3)`` array or any iterable of ``(nb, 3)`` positions.
         After the first frame the iteration budget is reduced (``sequence_rounds``,
         ``sequence_adjust_passes``, ``sequence_drape_steps``, ``sequence_relax_iterations``
-        override it; defaults 1 round, 20 passes, 1 drape step, 15 relaxation iterations
-        (none if the binding dresses without)), velocities carry over so the drape is
+        override it; defaults no adjustment/recovery round before the drape (the closing
+        recovery after it stays), 20 passes, 1 drape step, 15 relaxation iterations (none
+        if the binding dresses without)), velocities carry over so the drape is
         continuous (``sequence_velocity_scale`` scales them, default 0.5;
         ``sequence_correction_scale`` scales the previous frame's correction carried over
         the conformed pose, default 0.9), and the relaxation of each later frame is pulled
@@ -396,12 +397,15 @@ class Binding:
         (accelerated) relaxation iterations keeps every sequence under 4.5 mm with warm
         frames 2.1–2.5× faster than cold ones; with the plain relaxation it took 0.15 and
         left the warm frames' stretch p99 up to ~0.07 above a cold dress of the same frame,
-        now up to ~0.05 (the garment keeps to where the last frame put it). Yields one
+        now up to ~0.05 (the garment keeps to where the last frame put it). No round
+        before the drape (it was 1): warm/cold 1.98–2.37× → 2.28–2.69× and the worst
+        frame's temporal p99 4.42 → 3.26 mm (that round pushed vertices about frame by
+        frame), for a worst-frame stretch p99 0.002–0.015 higher. Yields one
         :class:`DressResult` per frame; memory does not grow with the length of the
         sequence.
         """
         later = dict(options)
-        later["rounds"] = options.pop("sequence_rounds", later.pop("sequence_rounds", 1))
+        later["rounds"] = options.pop("sequence_rounds", later.pop("sequence_rounds", 0))
         later["adjust_passes"] = options.pop(
             "sequence_adjust_passes", later.pop("sequence_adjust_passes", 20)
         )
