@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: all build demo test test-rust test-python lint bench bench-quick bench-sequence bench-layers bench-batch clean
+.PHONY: all build demo test test-rust test-python lint bench bench-quick bench-sequence bench-layers bench-batch bench-heldout clean
 
 all: build
 
@@ -50,6 +50,10 @@ bench-layers: build
 # Batch throughput (shared assets when present, else the bundled data): bench/BATCH.md.
 bench-batch: build
 	$(PY) bench/batch.py
+
+# Poses mixed from the shared mocap poses (shared assets only): bench/HELDOUT.md.
+bench-heldout: build
+	$(PY) bench/heldout.py
 
 clean:
 	rm -rf target out $(VENV)
