@@ -110,14 +110,27 @@ def signed_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
     return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
 
 
-def _outward(body: MeshData, what: str) -> MeshData:
-    """``body`` with its triangles wound outward: flipped, with a warning, if they face in."""
-    vol = signed_volume(body.vertices, body.faces)
+def outward_faces(vertices: np.ndarray, faces: np.ndarray, what: str,
+                  stacklevel: int = 2) -> np.ndarray:
+    """``faces (m, 3)`` wound outward: flipped, with a warning naming ``what``, when the
+    closed mesh they make with ``vertices (n, 3)`` has a negative signed volume (inside and
+    outside follow the winding); the same array otherwise."""
+    if not len(faces):
+        return faces
+    vol = signed_volume(vertices, faces)
     if vol >= 0:
-        return body
+        return faces
     warnings.warn(f"the {what}'s triangles face inward (signed volume {vol:.4g}): using them "
-                  "flipped", stacklevel=4)
-    return MeshData(body.vertices, body.faces[:, ::-1].copy(), body.texcoords,
+                  "flipped", stacklevel=stacklevel + 1)
+    return np.ascontiguousarray(np.asarray(faces)[:, ::-1])
+
+
+def _outward(body: MeshData, what: str) -> MeshData:
+    """``body`` with its triangles wound outward (see :func:`outward_faces`)."""
+    faces = outward_faces(body.vertices, body.faces, what, stacklevel=4)
+    if faces is body.faces:
+        return body
+    return MeshData(body.vertices, faces, body.texcoords,
                     None if body.face_texcoords is None else body.face_texcoords[:, ::-1].copy(),
                     body.normals, body.path)
 
@@ -398,7 +411,7 @@ class Binding:
         frames 2.1–2.5× faster than cold ones; with the plain relaxation it took 0.15 and
         left the warm frames' stretch p99 up to ~0.07 above a cold dress of the same frame,
         now up to ~0.05 (the garment keeps to where the last frame put it). No round
-        before the drape (it was 1): warm/cold 1.98–2.37× → 2.28–2.69× and the worst
+        before the drape (it was 1): warm/cold 1.98–2.37× → 2.33–2.77× and the worst
         frame's temporal p99 4.42 → 3.26 mm (that round pushed vertices about frame by
         frame), for a worst-frame stretch p99 0.002–0.015 higher. Yields one
         :class:`DressResult` per frame; memory does not grow with the length of the

@@ -473,9 +473,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
                     mask = fallback_mask if mask is None else mask
                     entry["figures"] = quality.figures(result, mask, exact=False)
                     entry["self_contact_mask"] = mask is not None
-                if args.report_dir:
-                    report_entries.append(_entry(gname, name, result, entry["figures"]))
-                # a pose counts as done once written: the report lists exactly those
+                rep = _entry(gname, name, result, entry["figures"]) if args.report_dir else None
+                # a pose counts as done once written: the reports list exactly those
                 if stacked:
                     done.append(result.vertices.astype(np.float32))
                 else:
@@ -483,6 +482,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
                     write_mesh(path, result.vertices, template=garment)
                     entry["output"] = str(path)
                 per_pose.append(entry)
+                if rep is not None:
+                    report_entries.append(rep)
                 bar.update(1)
     except KeyboardInterrupt:
         interrupted = True
@@ -495,16 +496,16 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     if report_entries:
         from .report import write_fit_report
 
-        html = write_fit_report(args.report_dir, report_entries[:len(per_pose)],
+        html = write_fit_report(args.report_dir, report_entries,
                                 title=f"redress batch: {gname} in {len(per_pose)} poses")
         print(f"fit report: {html}", file=sys.stderr)
+    s = _batch_summary(per_pose, wall_s)
     if args.report:
         _write_json(args.report, {
             "garment": gname, "body_rest": args.body_rest,
             "output": str(out), "interrupted": interrupted, "n_poses": len(per_pose),
             "options": dress_opts, "timings_ms": timings, "repair": binding.repair_report,
-            "summary": _batch_summary(per_pose, wall_s), "per_pose": per_pose})
-    s = _batch_summary(per_pose, wall_s)
+            "summary": s, "per_pose": per_pose})
     worst = (f"; inside {int(sum(p['report']['inside'] for p in per_pose))} in all, stretch "
              f"p99 worst {100 * s['stretch_p99']['max']:.1f} % ({s['stretch_p99']['worst_pose']})"
              if per_pose else "")

@@ -8,7 +8,6 @@ the per-vertex maps of :mod:`redress.report`. The numpy oracle of the same figur
 
 from __future__ import annotations
 
-import warnings
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -65,7 +64,7 @@ def fit_maps(result: DressResult) -> FitMaps:
     """
     b = result.binding
     sd, _, _ = signed_distance(result.body_vertices, b.body_rest.faces, result.vertices)
-    sd = sd * getattr(b, "unit_scale", 1.0)  # metres, whatever the meshes' unit
+    sd = sd * b.unit_scale  # metres, whatever the meshes' unit
     maps = _fit_maps(b.rest_vertices, result.vertices, result.faces, sd, result.pinched)
     maps.cusp_share = cusp_share(b.bound_vertices, result.vertices, result.faces)
     return maps
@@ -142,12 +141,9 @@ def figures_for_vertices(
         raise MeshMismatchError(f"garment has shape {g.shape}, the rest garment {rest.shape}")
     bv = np.ascontiguousarray(body_vertices, dtype=np.float64)
     bf = np.ascontiguousarray(body_faces, dtype=np.int64)
-    from .api import signed_volume
+    from .api import outward_faces
 
-    if len(bf) and signed_volume(bv, bf) < 0:  # inside and outside follow the winding
-        warnings.warn("the posed body's triangles face inward: scoring with them flipped",
-                      stacklevel=2)
-        bf = np.ascontiguousarray(bf[:, ::-1])
+    bf = outward_faces(bv, bf, "posed body", stacklevel=2)
     pin = np.zeros(len(g), bool) if pinched is None else np.asarray(pinched, bool).ravel()
     if pin.shape != (len(g),):
         raise MeshMismatchError(f"pinched has shape {pin.shape}, need ({len(g)},)")
