@@ -402,7 +402,12 @@ class Binding:
         if the binding dresses without)), velocities carry over so the drape is
         continuous (``sequence_velocity_scale`` scales them, default 0.5;
         ``sequence_correction_scale`` scales the previous frame's correction carried over
-        the conformed pose, default 0.9), and the relaxation of each later frame is pulled
+        the conformed pose, default 1: the whole correction; at 0.9 a tenth of it had to be
+        found again every frame, a slip of a tenth of the correction, which on held-out
+        transitions to harder poses (``bench/HELDOUT.md``) is centimetres: there the
+        worst frame's temporal p99 fell 14.9 → 10.1 mm and the last frame's stretch p99
+        was lower in 12 of 12 cases, on the shared sequences the worst-frame stretch p99
+        in 7 of 8 for 0.3–0.6 mm more temporal p99), and the relaxation of each later frame is pulled
         toward that warm start (``sequence_inertia``, in [0, 1], default 0.08; 0 = off).
         All measured in ``bench/SEQUENCE.md`` on the 8 shared sequences: without inertia
         the garment slipped up to 8 mm over a shoulder in one frame (worst frame of the
@@ -432,7 +437,7 @@ class Binding:
         later["relax_iterations"] = relax
         vscale = float(options.pop("sequence_velocity_scale", later.pop("sequence_velocity_scale", 0.5)))
         cscale = float(options.pop("sequence_correction_scale",
-                                   later.pop("sequence_correction_scale", 0.9)))
+                                   later.pop("sequence_correction_scale", 1.0)))
         later["inertia"] = float(options.pop("sequence_inertia", later.pop("sequence_inertia", 0.08)))
         prev: DressResult | None = None
         for k, frame in enumerate(frames):
