@@ -315,6 +315,12 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
     bind_ms = _ms(t0)
     per_frame: list[dict] = []
     interrupted = False
+    report = None
+    if args.report_dir:
+        from .report import SequenceReport
+
+        report = SequenceReport(args.report_dir, Path(args.garment).stem, len(frames),
+                                samples=args.report_frames)
     sink = open_frame_sink(args.output, garment.faces, template=garment, fps=args.fps)
     t_start = time.perf_counter()
     prev = None
@@ -329,6 +335,9 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
                 temporal = None if prev is None else temporal_p99_mm(
                     prev[0], result.vertices, prev[1], bound, binding.unit_scale)
                 sink.append(result.vertices)
+                if report is not None:
+                    report.add(len(per_frame), quality.fit_maps(result), result.body_vertices,
+                               rest.faces, _table_figures(fig, dress_ms), temporal)
                 per_frame.append({"frame": len(per_frame), "timings_ms": {
                     **result.timings_ms, "total": dress_ms}, "figures": fig,
                     "temporal_p99_mm": temporal, "report": result.report})
@@ -339,9 +348,14 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
         interrupted = True
     except BaseException:
         sink.abort()
+        if report is not None:
+            report.abort()
         raise
     sink.close()
     total_ms = _ms(t_start)
+    if report is not None:
+        html = report.close()
+        print(f"sequence report: {html}", file=sys.stderr)
     if args.report:
         _write_json(args.report, {
             "garment": Path(args.garment).stem, "frames": args.frames,
@@ -688,6 +702,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="body frames: .npz ('vertices'), .npy, .pc2 or a folder of OBJ/PLY")
     p.add_argument("--output", required=True, metavar="OUT", help=".npz, .pc2, .glb or folder")
     p.add_argument("--report", metavar="REPORT.json", help="per-frame figures and summary")
+    p.add_argument("--report-dir", metavar="DIR",
+                   help="write the sequence's fit report: strain and curvature maps of every "
+                   "frame (npz), pictures of sampled frames, strips over time, a timeline of "
+                   "the figures, report.html")
+    p.add_argument("--report-frames", type=int, default=8, metavar="K",
+                   help="frames pictured in the report, evenly spaced (default 8)")
     p.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
     p.add_argument("--exact", action="store_true",
                    help="count inside vertices by winding number (slower)")

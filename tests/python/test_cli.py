@@ -176,6 +176,73 @@ def test_sequence_interrupt_keeps_frames_done(tmp_path: Path, frames_npz: Path,
     assert json.loads(rep.read_text())["interrupted"] is True
 
 
+def _brute_vertex_stretch(rest: np.ndarray, posed: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Per vertex, the signed ``l / l0 - 1`` of largest magnitude over its edges (a loop)."""
+    best = np.zeros(len(rest))
+    for f in faces:
+        for a, b in ((f[0], f[1]), (f[1], f[2]), (f[2], f[0])):
+            s = np.linalg.norm(posed[a] - posed[b]) / np.linalg.norm(rest[a] - rest[b]) - 1
+            for v in (a, b):
+                if abs(s) > abs(best[v]) or (abs(s) == abs(best[v]) and s > best[v]):
+                    best[v] = s
+    return best
+
+
+def test_sequence_report_dir_maps_every_frame_and_pictures_samples(tmp_path: Path,
+                                                                    frames_npz: Path) -> None:
+    # Issue "Animation sequences": a strip of pictures over time and the curvature/strain
+    # map per frame.
+    out, rdir = tmp_path / "g.npz", tmp_path / "rep"
+    args = _sequence_args(frames_npz, out) + ["--report-dir", str(rdir), "--report-frames", "2"]
+    assert main(args) == 0
+    dressed, garment = read_frames(out), read_mesh(GARMENT)
+    for k in range(3):
+        with np.load(rdir / "maps" / f"frame_{k:04d}.npz") as m:
+            assert np.allclose(m["vertices"], dressed[k], atol=1e-6)
+            assert m["curvature_deg"].shape == m["stretch"].shape == (len(garment.vertices),)
+            if k == 2:  # the strain map against a loop over the triangles
+                brute = _brute_vertex_stretch(garment.vertices, m["vertices"], garment.faces)
+                assert np.allclose(m["stretch"], brute, atol=1e-9)
+    srcs = _images_exist(rdir / "report.html")
+    assert {"strip_strain.png", "strip_curvature.png", "timeline.png"} <= set(srcs)
+    # 2 frames pictured, evenly spaced over 3: the first and the last
+    assert sorted(s for s in srcs if s.startswith("frame_")) == [
+        "frame_0000_curvature.png", "frame_0000_strain.png",
+        "frame_0002_curvature.png", "frame_0002_strain.png"]
+    assert (rdir / "report.html").read_text().count("<tr>") >= 4  # header + 3 frames
+
+
+def test_sequence_report_bad_frames_count_writes_nothing(tmp_path: Path, frames_npz: Path,
+                                                          capsys) -> None:
+    out, rdir = tmp_path / "g.npz", tmp_path / "rep"
+    args = _sequence_args(frames_npz, out) + ["--report-dir", str(rdir), "--report-frames", "0"]
+    assert main(args) != 0
+    assert "--report-frames" in _one_error_line(capsys)
+    assert not out.exists() and not rdir.exists()
+
+
+def test_sequence_report_of_an_interrupted_sequence(tmp_path: Path, frames_npz: Path,
+                                                    monkeypatch) -> None:
+    from redress import quality
+
+    real, calls = quality.figures, []
+
+    def figures(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(quality, "figures", figures)
+    out, rdir = tmp_path / "g.npz", tmp_path / "rep"
+    args = _sequence_args(frames_npz, out) + ["--report-dir", str(rdir), "--report-frames", "3"]
+    assert main(args) == 130
+    assert sorted(p.name for p in (rdir / "maps").iterdir()) == ["frame_0000.npz",
+                                                                "frame_0001.npz"]
+    assert "2 of 3 frames" in (rdir / "report.html").read_text()
+    _images_exist(rdir / "report.html")
+
+
 def _images_exist(html: Path) -> list[str]:
     srcs = re.findall(r'src="([^"]+)"', html.read_text())
     assert srcs and all((html.parent / s).is_file() for s in srcs)

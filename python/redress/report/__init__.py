@@ -1,7 +1,8 @@
 """Fit-report layer: curvature, strain and clearance maps, renderings, PLY/GLB, HTML.
 
 Pure Python (numpy, matplotlib, tqdm); the signed distances and pinched masks come from
-the core. Entry points: :func:`fit_maps`, :func:`write_fit_report`, :func:`compare_report`.
+the core. Entry points: :func:`fit_maps`, :func:`write_fit_report`, :func:`compare_report`,
+:class:`SequenceReport`.
 """
 
 from redress.report.colormap import (
@@ -26,12 +27,14 @@ from redress.report.fit_report import (
 )
 from redress.report.html import write_html
 from redress.report.render import ViewRenderer, figure_png, render_views
+from redress.report.sequence_report import SequenceReport, sampled_frames
 from redress.report.strain import edge_stretch, edges, stretch_summary, vertex_stretch
 
 __all__ = [
     "ColorScale",
     "FitMaps",
     "ReportEntry",
+    "SequenceReport",
     "ViewRenderer",
     "clearance_colors",
     "clearance_scale",
@@ -46,6 +49,7 @@ __all__ = [
     "fit_maps",
     "mark_pinched",
     "render_views",
+    "sampled_frames",
     "strain_colors",
     "strain_scale",
     "stretch_summary",

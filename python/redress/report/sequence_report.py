@@ -1,0 +1,181 @@
+"""The fit report of a dressed sequence, written frame by frame as the frames are dressed.
+
+Into ``out_dir`` :class:`SequenceReport` writes:
+
+* ``maps/frame_<k>.npz``: the fit maps of every frame (:meth:`FitMaps.save_npz`: per-vertex
+  curvature, strain, signed distance, pinched);
+* ``frame_<k>_{strain,curvature}.png``: front/back/side renderings of the sampled frames
+  (evenly spaced, first and last included);
+* ``strip_strain.png``, ``strip_curvature.png``: the sampled frames side by side (front
+  view), the garment over time;
+* ``timeline.png``: stretch p99, cusp share, temporal measure, inside count and time per
+  frame, over the frames;
+* ``report.html``: the strips, the timeline, one summary row per frame and the sampled maps.
+
+Memory holds one front image per sampled frame and a few numbers per frame, whatever the
+length of the sequence.
+"""
+
+from __future__ import annotations
+
+import os
+from io import BytesIO
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from redress.errors import InvalidOptionError
+from redress.report._files import write_bytes_atomic
+from redress.report.colormap import curvature_scale, mark_pinched, strain_scale
+from redress.report.fit_report import FitMaps, _legend, summary_row
+from redress.report.html import write_html
+from redress.report.render import ViewRenderer, figure_png
+
+__all__ = ["SequenceReport", "sampled_frames"]
+
+#: Maps drawn per sampled frame and in the strips.
+SEQUENCE_MAPS = ("strain", "curvature")
+#: Target of the temporal measure drawn on the timeline (mm, the sequences issue).
+TEMPORAL_TARGET_MM = 5.0
+
+
+def sampled_frames(n_frames: int, count: int) -> list[int]:
+    """``count`` frame indices spread evenly over ``n_frames`` (first and last included)."""
+    if n_frames <= 0 or count <= 0:
+        return []
+    return sorted({int(round(x)) for x in np.linspace(0, n_frames - 1, min(count, n_frames))})
+
+
+class SequenceReport:
+    """Stream the frames of a dressed sequence into a fit report folder.
+
+    Parameters
+    ----------
+    out_dir : folder to write into (created).
+    garment : garment name, for titles and the summary table.
+    n_frames : frames in the sequence (to spread the sampled frames; the report of a
+        sequence stopped early covers the frames added).
+    samples : frames rendered (evenly spaced, first and last included).
+    max_ratio : top of the strain scale (``l / l0``, 1.2 = 120 %).
+    size : ``(width, height)`` of each rendered view, pixels.
+    """
+
+    def __init__(self, out_dir: str | os.PathLike, garment: str, n_frames: int, *,
+                 samples: int = 8, max_ratio: float = 1.2,
+                 size: tuple[int, int] = (384, 576)) -> None:
+        if samples < 1:
+            raise InvalidOptionError(f"--report-frames must be at least 1, got {samples}")
+        self.out = Path(out_dir)
+        if self.out.exists() and not self.out.is_dir():
+            raise InvalidOptionError(f"report folder {self.out} is a file")
+        (self.out / "maps").mkdir(parents=True, exist_ok=True)
+        self.garment, self.n_frames, self.size = garment, int(n_frames), size
+        self.samples = set(sampled_frames(self.n_frames, samples))
+        self.scales = {"strain": strain_scale(max_ratio), "curvature": curvature_scale()}
+        self.legend = _legend(max_ratio)
+        self.rows: list[dict] = []
+        self.series: dict[str, list[float]] = {k: [] for k in (
+            "stretch_p99_pct", "cusp_pct", "temporal_p99_mm", "inside_count", "ms")}
+        self.front: dict[str, list[tuple[int, np.ndarray]]] = {m: [] for m in SEQUENCE_MAPS}
+        self.pictures: list[tuple[str, str]] = []
+        self.written: list[Path] = []
+
+    def add(self, frame: int, maps: FitMaps, body_vertices: np.ndarray,
+            body_faces: np.ndarray, figures: dict[str, Any] | None = None,
+            temporal_mm: float | None = None) -> None:
+        """Add frame ``frame``: its maps (``redress.quality.fit_maps``), the posed body
+        ``(nb, 3)`` with its faces, table figures (keys of
+        :data:`redress.report.html.COLUMNS`, e.g. ``timings_ms``) and the temporal measure
+        from the frame before (mm; ``None`` on the first)."""
+        stem = f"frame_{frame:04d}"
+        self.written.append(maps.save_npz(self.out / "maps" / f"{stem}.npz"))
+        row = summary_row(self.garment, f"frame {frame}", maps, figures)
+        self.rows.append(row)
+        ms = row.get("timings_ms")
+        if isinstance(ms, dict):
+            ms = ms.get("total")
+        for key, value in (("stretch_p99_pct", row["stretch_p99_pct"]),
+                           ("cusp_pct", row["cusp_pct"]), ("inside_count", row["inside_count"]),
+                           ("temporal_p99_mm", temporal_mm), ("ms", ms)):
+            self.series[key].append(np.nan if value is None else float(value))
+        if frame not in self.samples:
+            return
+        colors = {
+            "strain": mark_pinched(self.scales["strain"].colors(100 * (1 + maps.stretch)),
+                                   maps.pinched),
+            "curvature": self.scales["curvature"].colors(maps.curvature_deg),
+        }
+        views = ("front", "back", "side")
+        renderer = ViewRenderer(body_vertices, body_faces, maps.vertices, maps.faces, views,
+                                self.size)
+        for name in SEQUENCE_MAPS:
+            images = renderer.images(colors[name])
+            png = f"{stem}_{name}.png"
+            caption = f"{self.garment}, frame {frame}: {name}"
+            self.written.append(figure_png(self.out / png, images, caption, self.scales[name],
+                                           self.legend[name], captions=list(views)))
+            self.pictures.append((caption, png))
+            self.front[name].append((frame, images[0]))
+
+    def abort(self) -> None:
+        """Remove the files written so far (a sequence that failed leaves no report)."""
+        for path in self.written:
+            path.unlink(missing_ok=True)
+        self.written.clear()
+        for folder in (self.out / "maps", self.out):
+            try:
+                folder.rmdir()  # only if empty: never a folder holding the user's files
+            except OSError:
+                pass
+
+    def close(self, notes: str = "") -> Path:
+        """Write the strips, the timeline and ``report.html``; return the HTML's path."""
+        strips = []
+        for name in SEQUENCE_MAPS:
+            shots = self.front[name]
+            if not shots:
+                continue
+            png = f"strip_{name}.png"
+            caption = f"{self.garment} over the sequence: {name} (front)"
+            figure_png(self.out / png, [img for _, img in shots], caption, self.scales[name],
+                       self.legend[name], captions=[f"frame {k}" for k, _ in shots])
+            strips.append((caption, png))
+        images = strips
+        if self.rows:
+            self._timeline(self.out / "timeline.png")
+            images = images + [(f"{self.garment}: figures per frame", "timeline.png")]
+        return write_html(self.out / "report.html",
+                          f"redress sequence report: {self.garment}, {len(self.rows)} of "
+                          f"{self.n_frames} frames", self.rows, images + self.pictures, notes)
+
+    def _timeline(self, path: Path) -> Path:
+        from matplotlib.figure import Figure
+
+        s = {k: np.asarray(v, dtype=np.float64) for k, v in self.series.items()}
+        frames = np.arange(len(self.rows))
+        panels = (
+            (("stretch_p99_pct", "stretch p99 (%)"), ("cusp_pct", "cusp measure (%)")),
+            (("temporal_p99_mm", "temporal p99 (mm)"),),
+            (("inside_count", "inside count"),),
+            (("ms", "time per frame (ms)"),),
+        )
+        fig = Figure(figsize=(8.0, 8.0), dpi=100)
+        axes = fig.subplots(len(panels), 1, sharex=True)
+        for ax, lines in zip(axes, panels):
+            for key, label in lines:
+                ax.plot(frames, s[key], marker=".", label=label)
+            if lines[0][0] == "temporal_p99_mm":
+                ax.axhline(TEMPORAL_TARGET_MM, color="0.5", ls="--", lw=1,
+                           label=f"target {TEMPORAL_TARGET_MM:g} mm")
+            if lines[0][0] == "inside_count":
+                ax.set_ylim(bottom=0, top=max(1.0, float(np.nanmax(s["inside_count"], initial=0))
+                                              * 1.1))
+            ax.legend(fontsize=8, loc="upper left")
+            ax.grid(alpha=0.3)
+        axes[-1].set_xlabel("frame")
+        fig.suptitle(f"{self.garment}: figures per frame")
+        fig.tight_layout()
+        buf = BytesIO()
+        fig.savefig(buf, format="png")
+        return write_bytes_atomic(path, buf.getvalue())
