@@ -157,19 +157,24 @@ def test_sequence_formats(tmp_path: Path, frames_npz: Path, suffix: str) -> None
     assert data["summary"]["frames"] == 3 and "inside" in data["summary"]
 
 
-def test_sequence_interrupt_keeps_frames_done(tmp_path: Path, frames_npz: Path,
-                                              monkeypatch) -> None:
+def _interrupt_figures_at(monkeypatch, call: int) -> None:
+    """Ctrl-C while scoring the ``call``-th frame (after it was dressed)."""
     from redress import quality
 
     real, calls = quality.figures, []
 
     def figures(*args, **kwargs):
         calls.append(1)
-        if len(calls) == 3:
+        if len(calls) == call:
             raise KeyboardInterrupt
         return real(*args, **kwargs)
 
     monkeypatch.setattr(quality, "figures", figures)
+
+
+def test_sequence_interrupt_keeps_frames_done(tmp_path: Path, frames_npz: Path,
+                                              monkeypatch) -> None:
+    _interrupt_figures_at(monkeypatch, 3)
     out, rep = tmp_path / "g.npz", tmp_path / "seq.json"
     assert main(_sequence_args(frames_npz, out, rep)) == 130
     assert len(read_frames(out)) == 2
@@ -223,17 +228,7 @@ def test_sequence_report_bad_frames_count_writes_nothing(tmp_path: Path, frames_
 
 def test_sequence_report_of_an_interrupted_sequence(tmp_path: Path, frames_npz: Path,
                                                     monkeypatch) -> None:
-    from redress import quality
-
-    real, calls = quality.figures, []
-
-    def figures(*args, **kwargs):
-        calls.append(1)
-        if len(calls) == 3:
-            raise KeyboardInterrupt
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(quality, "figures", figures)
+    _interrupt_figures_at(monkeypatch, 3)
     out, rdir = tmp_path / "g.npz", tmp_path / "rep"
     args = _sequence_args(frames_npz, out) + ["--report-dir", str(rdir), "--report-frames", "3"]
     assert main(args) == 130
