@@ -320,7 +320,7 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
         from .report import SequenceReport
 
         report = SequenceReport(args.report_dir, Path(args.garment).stem, len(frames),
-                                samples=args.report_frames)
+                                samples=args.report_frames, fps=args.fps)
     sink = open_frame_sink(args.output, garment.faces, template=garment, fps=args.fps)
     t_start = time.perf_counter()
     prev = None

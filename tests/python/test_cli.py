@@ -209,7 +209,11 @@ def test_sequence_report_dir_maps_every_frame_and_pictures_samples(tmp_path: Pat
                 brute = _brute_vertex_stretch(garment.vertices, m["vertices"], garment.faces)
                 assert np.allclose(m["stretch"], brute, atol=1e-9)
     srcs = _images_exist(rdir / "report.html")
-    assert {"strip_strain.png", "strip_curvature.png", "timeline.png"} <= set(srcs)
+    assert {"strip_strain.png", "strip_curvature.png", "timeline.png", "strain.gif"} <= set(srcs)
+    from PIL import Image
+
+    with Image.open(rdir / "strain.gif") as gif:
+        assert gif.n_frames == 3  # every frame of a short sequence is played
     # 2 frames pictured, evenly spaced over 3: the first and the last
     assert sorted(s for s in srcs if s.startswith("frame_")) == [
         "frame_0000_curvature.png", "frame_0000_strain.png",

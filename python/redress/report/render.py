@@ -138,6 +138,9 @@ class ViewRenderer:
         Names from :data:`VIEWS`.
     size : (width, height)
         Image size in pixels.
+    extent : (horizontal, vertical) metres the picture spans, or ``None`` (fit the meshes).
+        A fixed extent keeps the scale of pictures of different frames the same (an
+        animation does not zoom); the meshes stay centred.
     """
 
     def __init__(
@@ -148,6 +151,7 @@ class ViewRenderer:
         garment_faces: np.ndarray,
         views: Sequence[str] = ("front", "back", "side"),
         size: tuple[int, int] = (512, 768),
+        extent: tuple[float, float] | None = None,
     ) -> None:
         bv, bf = as_mesh(body_vertices, body_faces)
         gv, gf = as_mesh(garment_vertices, garment_faces)
@@ -163,8 +167,10 @@ class ViewRenderer:
         faces = np.concatenate([bf, gf + len(bv)])
         normals = _vertex_normals(verts, faces)
         lo, hi = verts.min(0), verts.max(0)
-        extent_h = max(hi[0] - lo[0], hi[2] - lo[2], 1e-9)
-        scale = 0.92 * min(width / extent_h, height / max(hi[1] - lo[1], 1e-9))
+        if extent is None:
+            extent = (max(hi[0] - lo[0], hi[2] - lo[2]), hi[1] - lo[1])
+        self.extent = (float(extent[0]), float(extent[1]))
+        scale = 0.92 * min(width / max(self.extent[0], 1e-9), height / max(self.extent[1], 1e-9))
         centre = (lo + hi) / 2
         bias = np.r_[np.zeros(len(bv)), np.full(len(gv), _GARMENT_BIAS)]
         self._faces = faces

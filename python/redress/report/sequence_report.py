@@ -10,6 +10,8 @@ Into ``out_dir`` :class:`SequenceReport` writes:
   view), the garment over time;
 * ``timeline.png``: stretch p99, cusp share, temporal measure, inside count and time per
   frame, over the frames;
+* ``strain.gif``: the strain map played over the sequence (front view; at most
+  :data:`GIF_FRAMES` frames, evenly spaced, at the sequence's frame rate);
 * ``report.html``: the strips, the timeline, one summary row per frame and the sampled maps.
 
 Memory holds one front image per sampled frame and a few numbers per frame, whatever the
@@ -38,6 +40,10 @@ __all__ = ["SequenceReport", "sampled_frames"]
 SEQUENCE_MAPS = ("strain", "curvature")
 #: Target of the temporal measure drawn on the timeline (mm, the sequences issue).
 TEMPORAL_TARGET_MM = 5.0
+#: Most frames in the animated strain map (a long sequence is played with a stride).
+GIF_FRAMES = 60
+#: Size of the animated map's pictures, pixels.
+GIF_SIZE = (240, 360)
 
 
 def sampled_frames(n_frames: int, count: int) -> list[int]:
@@ -59,11 +65,12 @@ class SequenceReport:
     samples : frames rendered (evenly spaced, first and last included).
     max_ratio : top of the strain scale (``l / l0``, 1.2 = 120 %).
     size : ``(width, height)`` of each rendered view, pixels.
+    fps : frame rate of the sequence (the animated map plays at it, stride included).
     """
 
     def __init__(self, out_dir: str | os.PathLike, garment: str, n_frames: int, *,
                  samples: int = 8, max_ratio: float = 1.2,
-                 size: tuple[int, int] = (384, 576)) -> None:
+                 size: tuple[int, int] = (384, 576), fps: float = 24.0) -> None:
         if samples < 1:
             raise InvalidOptionError(f"--report-frames must be at least 1, got {samples}")
         self.out = Path(out_dir)
@@ -72,6 +79,10 @@ class SequenceReport:
         (self.out / "maps").mkdir(parents=True, exist_ok=True)
         self.garment, self.n_frames, self.size = garment, int(n_frames), size
         self.samples = set(sampled_frames(self.n_frames, samples))
+        self.stride = max(1, -(-self.n_frames // GIF_FRAMES))
+        self.fps = fps if fps > 0 else 24.0
+        self.gif: list[Any] = []
+        self.gif_extent: tuple[float, float] | None = None
         self.scales = {"strain": strain_scale(max_ratio), "curvature": curvature_scale()}
         self.legend = _legend(max_ratio)
         self.rows: list[dict] = []
@@ -99,6 +110,8 @@ class SequenceReport:
                            ("cusp_pct", row["cusp_pct"]), ("inside_count", row["inside_count"]),
                            ("temporal_p99_mm", temporal_mm), ("ms", ms)):
             self.series[key].append(np.nan if value is None else float(value))
+        if frame % self.stride == 0:
+            self._gif_frame(frame, maps, body_vertices, body_faces)
         if frame not in self.samples:
             return
         colors = {
@@ -117,6 +130,24 @@ class SequenceReport:
                                            self.legend[name], captions=list(views)))
             self.pictures.append((caption, png))
             self.front[name].append((frame, images[0]))
+
+    def _gif_frame(self, frame: int, maps: FitMaps, body_vertices: np.ndarray,
+                   body_faces: np.ndarray) -> None:
+        from PIL import Image, ImageDraw
+
+        colors = mark_pinched(self.scales["strain"].colors(100 * (1 + maps.stretch)),
+                              maps.pinched)
+        # One scale for the whole animation: the first frame's extent with room to move.
+        renderer = ViewRenderer(body_vertices, body_faces, maps.vertices, maps.faces,
+                                ("front",), GIF_SIZE, extent=self.gif_extent)
+        if self.gif_extent is None:
+            self.gif_extent = (1.3 * renderer.extent[0], 1.1 * renderer.extent[1])
+            renderer = ViewRenderer(body_vertices, body_faces, maps.vertices, maps.faces,
+                                    ("front",), GIF_SIZE, extent=self.gif_extent)
+        img = renderer.images(colors)[0]
+        pic = Image.fromarray(img)
+        ImageDraw.Draw(pic).text((6, 6), f"frame {frame}", fill=(0, 0, 0))
+        self.gif.append(pic.convert("P", palette=Image.Palette.ADAPTIVE, colors=255))
 
     def abort(self) -> None:
         """Remove the files written so far (a sequence that failed leaves no report)."""
@@ -142,6 +173,14 @@ class SequenceReport:
                        self.legend[name], captions=[f"frame {k}" for k, _ in shots])
             strips.append((caption, png))
         images = strips
+        if self.gif:
+            buf = BytesIO()
+            self.gif[0].save(buf, format="GIF", save_all=True, append_images=self.gif[1:],
+                             duration=max(20, int(round(1000 * self.stride / self.fps))), loop=0)
+            self.written.append(write_bytes_atomic(self.out / "strain.gif", buf.getvalue()))
+            images = images + [(f"{self.garment}: strain over the sequence (front, every "
+                                f"{self.stride} frame{'s' if self.stride > 1 else ''})",
+                                "strain.gif")]
         if self.rows:
             self._timeline(self.out / "timeline.png")
             images = images + [(f"{self.garment}: figures per frame", "timeline.png")]
