@@ -35,7 +35,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "bench"))
 
-from common import SHARED, machine_line, write_results  # noqa: E402
+from common import SHARED, load, machine_line, write_results  # noqa: E402
 
 ROOT = SHARED / "makehuman"
 GARMENTS = {
@@ -121,6 +121,29 @@ def _walk(binding, results: Iterator, frames: np.ndarray, mask, mask_frame: int)
     return rows
 
 
+def skinning_frame_ms(body: str, gpath: Path, rest: Path, seq: str, runs: int = 20) -> float:
+    """The skinning-transfer peer's time per frame of the sequence (ms, median over frames
+    1–23 of the median of ``runs``): weights transferred once, one LBS evaluation with
+    the frame's own skin matrices (the sequence file's ``skin_matrices``)."""
+    from redress.reference import SkinningTransfer
+
+    gv, _ = load(gpath)
+    bv, bf = load(rest)
+    skin = np.load(ROOT / body / "body" / "skin.npz")["weights"]
+    st = SkinningTransfer.bind(gv, bv, bf, skin)
+    with np.load(sequence_path(body, seq)) as z:
+        mats = np.asarray(z["skin_matrices"], dtype=np.float64)
+    per_frame = []
+    for m in mats[1:]:
+        t = []
+        for _ in range(runs):
+            t0 = time.perf_counter()
+            st.pose(m)
+            t.append(1e3 * (time.perf_counter() - t0))
+        per_frame.append(float(np.median(t)))
+    return float(np.median(per_frame))
+
+
 def run_case(body: str, garment: str, seq: str, options: dict) -> dict:
     import redress
 
@@ -145,6 +168,7 @@ def run_case(body: str, garment: str, seq: str, options: dict) -> dict:
     wall_warm = sum(r["total_ms"] for r in warm) / 1000.0
     cold = _walk(b_cold, iter(cold_results), frames, mask, last)
 
+    skin_ms = skinning_frame_ms(body, gpath, rest, seq)
     for w, c in zip(warm, cold):
         w["meets"] = _meets(w["figures"], c["figures"])
     warm_ms = float(np.median([r["total_ms"] for r in warm[1:]]))
@@ -163,6 +187,8 @@ def run_case(body: str, garment: str, seq: str, options: dict) -> dict:
         "warm_median_ms": warm_ms,
         "cold_median_ms": cold_ms,
         "speedup": cold_ms / warm_ms,
+        "skinning_frame_ms": skin_ms,
+        "warm_over_skinning": warm_ms / skin_ms,
         "warm_adjust_passes_median": float(np.median([r["adjust_passes"] for r in warm[1:]])),
         "cold_adjust_passes_median": float(np.median([r["adjust_passes"] for r in cold[1:]])),
         "frame0_max_mm": warm[0]["frame0_max_mm"],
@@ -265,18 +291,23 @@ def write_markdown(path: Path, data: dict) -> None:
          "- Cold = a fresh `binding.dress(frame)` per frame (its own binding); warm = "
          "`binding.dress_sequence(frames)`, each frame's cold dress run right after its "
          "warm one (so both see the same machine load). Times are `timings_ms['total']`, "
-         "median over frames 1–23.", "",
+         "median over frames 1–23. Skinning = the skinning-transfer peer of `make bench` "
+         "(weights transferred once, one LBS evaluation per frame with the sequence's own "
+         "`skin_matrices`), timed per frame the same way: the speed floor of the field.", "",
          "## Acceptance", "",
          "| garment × sequence | max temporal p99 mm (≤ 5) | warm / cold median ms (≤ ½) | "
-         "frame-0 max / p99 mm (≤ 1) | every frame meets single-pose figures |",
-         "| --- | --- | --- | --- | --- |"]
+         "warm frame × skinning | frame-0 max / p99 mm (≤ 1) | every frame meets single-pose "
+         "figures |",
+         "| --- | --- | --- | --- | --- | --- |"]
     for c in data["cases"]:
         s, m = c["summary"], c["summary"]["met"]
         fails = {k: v for k, v in s["frames_failing"].items() if v}
         lines.append(
             f"| {c['garment']} × {c['sequence']} | {_f(s['temporal_p99_mm_max'])} "
             f"{_yes(m['temporal'])} | {_f(s['warm_median_ms'], 1)} / {_f(s['cold_median_ms'], 1)}"
-            f" ({_f(s['speedup'])}×) {_yes(m['speed'])} | {_f(s['frame0_max_mm'], 3)} / "
+            f" ({_f(s['speedup'])}×) {_yes(m['speed'])} | "
+            f"{_f(s['warm_over_skinning'], 0)}× ({_f(s['skinning_frame_ms'], 3)} ms) | "
+            f"{_f(s['frame0_max_mm'], 3)} / "
             f"{_f(s['frame0_p99_mm'], 3)} {_yes(m['frame0'])} | {_yes(m['quality'])}"
             + ("" if not fails else " (" + "; ".join(f"{k}: frames {v}" for k, v in fails.items())
                + ")") + " |")

@@ -126,3 +126,17 @@ def test_sink_validation(tmp_path: Path) -> None:
     with pytest.raises(RuntimeError), open_frame_sink(tmp_path / "y.pc2", FACES):
         raise RuntimeError
     assert sorted(q.name for q in tmp_path.iterdir()) == ["x.npz"]
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".npy"])
+def test_a_stack_of_no_frames_is_refused(tmp_path: Path, suffix: str) -> None:
+    # Found with `redress sequence` on an empty stack: it wrote nothing, said "0 of 0
+    # frames written" and exited 0.
+    p = tmp_path / f"empty{suffix}"
+    empty = np.zeros((0, 4, 3))
+    if suffix == ".npz":
+        np.savez(p, vertices=empty)
+    else:
+        np.save(p, empty)
+    with pytest.raises(MeshFormatError, match="no frames"):
+        read_frames(p)

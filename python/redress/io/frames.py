@@ -214,13 +214,19 @@ def read_frames(path: str | os.PathLike[str], n_vertices: int | None = None) -> 
     Raises
     ------
     MeshFormatError
-        Missing or unreadable path, unknown format, no ``vertices`` key.
+        Missing or unreadable path, unknown format, no ``vertices`` key, no frames.
     MeshMismatchError
         Wrong array shape, or a frame whose vertex count differs (frame named).
     InvalidMeshError
         A frame with non-finite positions (raised when that frame is read).
     """
-    p = Path(path)
+    seq = _open_frames(Path(path), n_vertices)
+    if len(seq) == 0:
+        raise MeshFormatError(f"{path}: holds no frames")
+    return seq
+
+
+def _open_frames(p: Path, n_vertices: int | None) -> FrameSequence:
     if p.is_dir():
         return _folder_frames(p, n_vertices)
     if not p.is_file():
