@@ -307,3 +307,16 @@ def test_an_inside_out_rest_body_is_flipped_with_a_warning(bindings) -> None:
     with pytest.warns(UserWarning, match="face inward"):
         f = figures_for_vertices(r.vertices, b, pose.vertices, pose.faces[:, ::-1])
     assert f["inside"] == figures_for_vertices(r.vertices, b, pose.vertices, pose.faces)["inside"]
+
+
+@pytest.mark.parametrize("option", ["rounds", "adjust_passes", "drape_steps", "cg_iterations",
+                                    "relax_iterations"])
+def test_loop_counts_beyond_reason_are_refused(option: str) -> None:
+    # Found by feeding rounds=10**12: the call ran on with no way to stop it (Ctrl-C waits
+    # for the native call to return).
+    from redress.errors import InvalidOptionError
+
+    female = DATA / "female"
+    binding = redress.bind(female / "female_sportsuit01.obj", female / "rest.obj")
+    with pytest.raises(InvalidOptionError, match=f"{option} must be at most"):
+        binding.dress(female / "run01.obj", **{option: 10**9})

@@ -314,6 +314,17 @@ fn check_options(o: &BindOptions) -> Result<()> {
             o.threshold
         )));
     }
+    let most = crate::dress::MAX_PASSES;
+    for (name, n) in [
+        ("repair_iterations", o.repair_iterations),
+        ("relax_iterations", o.relax_iterations),
+    ] {
+        if n > most {
+            return Err(Error::InvalidOption(format!(
+                "{name} must be at most {most}, got {n}"
+            )));
+        }
+    }
     Ok(())
 }
 

@@ -1104,8 +1104,30 @@ pub(crate) fn check_options(o: &DressOptions) -> Result<()> {
             o.stretch_cap
         ));
     }
+    let counts = [
+        ("rounds", o.rounds, MAX_ROUNDS),
+        ("adjust_passes", o.adjust_passes, MAX_PASSES),
+        ("untangle_iterations", o.untangle_iterations, MAX_PASSES),
+        ("relax_iterations", o.relax_iterations, MAX_PASSES),
+        ("cap_passes", o.cap_passes, MAX_PASSES),
+        ("cusp_steps", o.cusp_steps, MAX_PASSES),
+        ("drape_steps", o.drape.steps, MAX_PASSES),
+        ("cg_iterations", o.drape.cg_iterations, MAX_PASSES),
+        ("strain_passes", o.drape.strain_passes, MAX_PASSES),
+    ];
+    for (name, n, most) in counts {
+        if n > most {
+            // A typo (1e9 for 1e3) would otherwise run for hours in a call Ctrl-C cannot stop.
+            return bad(format!("{name} must be at most {most}, got {n}"));
+        }
+    }
     o.drape.check()
 }
+
+/// Most adjustment/recovery rounds [`check_options`] accepts (the default is 3).
+pub const MAX_ROUNDS: usize = 100;
+/// Most passes, iterations or steps of any other loop [`check_options`] accepts.
+pub const MAX_PASSES: usize = 10_000;
 
 /// The edges of `edges` with an end that `x` moved away from `before` (both `(n, 3)`).
 fn edges_at_moved(edges: &[[u32; 2]], x: &[DVec3], before: &[DVec3]) -> Vec<[u32; 2]> {
