@@ -146,19 +146,29 @@ def run_transitions(body: str, count: int, seed: int) -> list[dict]:
     for g in SHARED_GARMENTS[body]:
         b = redress.bind(load(ROOT / body / "garments" / f"{g}.obj"), rest)
         for k, frames in enumerate(seqs):
-            temporal, p99, prev = [], [], None
+            temporal, p99, prev, slips = [], [], None, []
             for i, r in enumerate(b.dress_sequence(frames)):
                 bp = bound_points(b, frames[i])
                 if prev is not None:
                     temporal.append(temporal_p99_mm(prev[0], r.vertices, prev[1], bp))
+                    slips.append(np.linalg.norm((r.vertices - prev[0]) - (bp - prev[1]), axis=1))
                 p99.append(float(r.report["stretch_p99"]))
                 prev = (r.vertices, bp)
             cold = b.dress(frames[-1])
+            # Where the worst frame's slips are: vertices bound to a body triangle that
+            # touches the self-contact mask of that frame (the assets' rule).
+            w = int(np.argmax(temporal))
+            zone = self_contact(frames[w + 1], rest[1])[rest[1][np.asarray(b.anchors[0])]].any(1)
+            slip = slips[w]
+            top = slip >= np.percentile(slip, 99)
             row = {"garment": g, "pose": k, "temporal_max_mm": max(temporal),
                    "temporal_worst_frame": 1 + int(np.argmax(temporal)),
                    "temporal_median_mm": float(np.median(temporal)),
                    "stretch_p99_worst": max(p99), "stretch_p99_last": p99[-1],
-                   "cold_stretch_p99_last": float(cold.report["stretch_p99"])}
+                   "cold_stretch_p99_last": float(cold.report["stretch_p99"]),
+                   "worst_frame_top_share_in_zone": float(zone[top].mean()),
+                   "worst_frame_p99_outside_zone_mm": float(1000 * np.percentile(slip[~zone], 99))
+                   if (~zone).any() else 0.0}
             rows.append(row)
             print(f"{g} × rest→mix{k}: temporal max {row['temporal_max_mm']:.2f} mm "
                   f"(frame {row['temporal_worst_frame']}), stretch p99 last {p99[-1]:.3f} "
@@ -242,15 +252,21 @@ def write_markdown(path: Path, data: dict) -> None:
             f"every frame): worst {tmax.max():.2f} mm, median of the per-case worst "
             f"{np.median(tmax):.2f} mm, {int((tmax <= 5.0).sum())}/{len(trans)} cases ≤ 5 mm. "
             "These mixed poses bend joints further than the shared sequences (run01, fight01), "
-            "and 24 frames is fast for them; a cold dress of every frame jumps far more.",
+            "and 24 frames is fast for them; a cold dress of every frame jumps far more. On "
+            "the worst frame, the share of the 1% largest slips on vertices bound next to the "
+            "frame's self-contact zone (README mask) and the p99 over the vertices bound "
+            "elsewhere say how much of it is the creases.",
             "",
-            "| garment | to pose | temporal worst mm (frame) | temporal median mm | "
-            "stretch p99 worst frame | stretch p99 last frame | cold dress of the last frame |",
-            "| --- | --- | --- | --- | --- | --- | --- |",
+            "| garment | to pose | temporal worst mm (frame) | temporal median mm | worst frame: "
+            "top 1% in self-contact / p99 elsewhere mm | stretch p99 worst frame | stretch p99 "
+            "last frame | cold dress of the last frame |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
         for r in trans:
             lines.append(f"| {r['garment']} | mix{r['pose']} | {r['temporal_max_mm']:.2f} "
                          f"({r['temporal_worst_frame']}) | {r['temporal_median_mm']:.2f} | "
+                         f"{100 * r['worst_frame_top_share_in_zone']:.0f}% / "
+                         f"{r['worst_frame_p99_outside_zone_mm']:.2f} | "
                          f"{r['stretch_p99_worst']:.3f} | {r['stretch_p99_last']:.3f} | "
                          f"{r['cold_stretch_p99_last']:.3f} |")
     with atomic_write(path, "w") as f:
