@@ -72,7 +72,8 @@ class SequenceReport:
                  samples: int = 8, max_ratio: float = 1.2,
                  size: tuple[int, int] = (384, 576), fps: float = 24.0) -> None:
         if samples < 1:
-            raise InvalidOptionError(f"--report-frames must be at least 1, got {samples}")
+            raise InvalidOptionError(f"a sequence report pictures at least 1 frame "
+                                     f"(--report-frames), got {samples}")
         self.out = Path(out_dir)
         if self.out.exists() and not self.out.is_dir():
             raise InvalidOptionError(f"report folder {self.out} is a file")
@@ -114,11 +115,8 @@ class SequenceReport:
             self._gif_frame(frame, maps, body_vertices, body_faces)
         if frame not in self.samples:
             return
-        colors = {
-            "strain": mark_pinched(self.scales["strain"].colors(100 * (1 + maps.stretch)),
-                                   maps.pinched),
-            "curvature": self.scales["curvature"].colors(maps.curvature_deg),
-        }
+        colors = {"strain": self._strain_colors(maps),
+                  "curvature": self.scales["curvature"].colors(maps.curvature_deg)}
         views = ("front", "back", "side")
         renderer = ViewRenderer(body_vertices, body_faces, maps.vertices, maps.faces, views,
                                 self.size)
@@ -131,12 +129,15 @@ class SequenceReport:
             self.pictures.append((caption, png))
             self.front[name].append((frame, images[0]))
 
+    def _strain_colors(self, maps: FitMaps) -> np.ndarray:
+        return mark_pinched(self.scales["strain"].colors(100 * (1 + maps.stretch)),
+                            maps.pinched)
+
     def _gif_frame(self, frame: int, maps: FitMaps, body_vertices: np.ndarray,
                    body_faces: np.ndarray) -> None:
         from PIL import Image, ImageDraw
 
-        colors = mark_pinched(self.scales["strain"].colors(100 * (1 + maps.stretch)),
-                              maps.pinched)
+        colors = self._strain_colors(maps)
         # One scale for the whole animation: the first frame's extent with room to move.
         renderer = ViewRenderer(body_vertices, body_faces, maps.vertices, maps.faces,
                                 ("front",), GIF_SIZE, extent=self.gif_extent)
