@@ -81,16 +81,9 @@ def self_contact(v: np.ndarray, f: np.ndarray) -> np.ndarray:
 
 
 def make_poses(body: str, count: int, seed: int) -> tuple[list[np.ndarray], list[np.ndarray],
-                                                         float]:
-    """``count`` mixed poses of ``body``, their masks, and the skinning check error (m)."""
-    poses, masks, err, _ = mixed_rotations(body, count, seed)
-    return poses, masks, err
-
-
-def mixed_rotations(body: str, count: int, seed: int) -> tuple[list[np.ndarray],
-                                                               list[np.ndarray], float,
-                                                               list[np.ndarray]]:
-    """:func:`make_poses` and each pose's local joint rotations ``(j, 3, 3)``."""
+                                                         float, list[np.ndarray]]:
+    """``count`` mixed poses of ``body``, their masks, the skinning check error (m) and each
+    pose's local joint rotations ``(j, 3, 3)``."""
     root = ROOT / body
     sk = np.load(root / "body" / "skin.npz")
     weights, parents, heads = sk["weights"].astype(np.float64), sk["parents"], sk["joint_heads"]
@@ -132,14 +125,13 @@ def transition(body: str, local: np.ndarray, frames: int = TRANSITION_FRAMES) ->
     return np.stack(out)
 
 
-def run_transitions(body: str, count: int, seed: int) -> list[dict]:
-    """Every garment of ``body`` over transitions rest → the first ``count`` mixed poses:
-    the temporal measure of ``bench/sequence.py`` per frame, the stretch of each frame, and
-    a cold dress of the last frame for comparison."""
+def run_transitions(body: str, rotations: list[np.ndarray]) -> list[dict]:
+    """Every garment of ``body`` over transitions rest → the poses of local rotations
+    ``rotations`` (from :func:`make_poses`): the temporal measure of ``bench/sequence.py``
+    per frame, the stretch of each frame, and a cold dress of the last frame for comparison."""
     import redress
-    from sequence import bound_points, temporal_p99_mm
+    from sequence import bound_points
 
-    _, _, _, rotations = mixed_rotations(body, count, seed)
     seqs = [transition(body, r) for r in rotations]
     rest = load(ROOT / body / "body" / "rest.obj")
     rows = []
@@ -150,8 +142,9 @@ def run_transitions(body: str, count: int, seed: int) -> list[dict]:
             for i, r in enumerate(b.dress_sequence(frames)):
                 bp = bound_points(b, frames[i])
                 if prev is not None:
-                    temporal.append(temporal_p99_mm(prev[0], r.vertices, prev[1], bp))
+                    # bench/sequence.py's temporal_p99_mm, keeping the per-vertex slips
                     slips.append(np.linalg.norm((r.vertices - prev[0]) - (bp - prev[1]), axis=1))
+                    temporal.append(float(1000.0 * np.percentile(slips[-1], 99)))
                 p99.append(float(r.report["stretch_p99"]))
                 prev = (r.vertices, bp)
             cold = b.dress(frames[-1])
@@ -162,7 +155,7 @@ def run_transitions(body: str, count: int, seed: int) -> list[dict]:
             slip = slips[w]
             top = slip >= np.percentile(slip, 99)
             row = {"garment": g, "pose": k, "temporal_max_mm": max(temporal),
-                   "temporal_worst_frame": 1 + int(np.argmax(temporal)),
+                   "temporal_worst_frame": 1 + w,
                    "temporal_median_mm": float(np.median(temporal)),
                    "stretch_p99_worst": max(p99), "stretch_p99_last": p99[-1],
                    "cold_stretch_p99_last": float(cold.report["stretch_p99"]),
@@ -176,11 +169,11 @@ def run_transitions(body: str, count: int, seed: int) -> list[dict]:
     return rows
 
 
-def run_body(body: str, count: int, seed: int) -> dict:
+def run_body(body: str, count: int, seed: int) -> tuple[dict, list[np.ndarray]]:
     import redress
     from redress.quality import figures_for_vertices
 
-    poses, masks, err = make_poses(body, count, seed)
+    poses, masks, err, rotations = make_poses(body, count, seed)
     rest = load(ROOT / body / "body" / "rest.obj")
     rows = []
     for g in SHARED_GARMENTS[body]:
@@ -194,7 +187,7 @@ def run_body(body: str, count: int, seed: int) -> dict:
             print(f"{g} × mix{k}: inside {row['inside']}, crossing {row['crossing_edges']}, "
                   f"p99 {row['stretch_p99']:.3f}, cusp {100 * row['cusp_share']:.2f}%",
                   flush=True)
-    return {"body": body, "skinning_check_m": err, "rows": rows}
+    return {"body": body, "skinning_check_m": err, "rows": rows}, rotations
 
 
 def write_markdown(path: Path, data: dict) -> None:
@@ -285,11 +278,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"heldout bench: no shared assets at {ROOT}", file=sys.stderr)
         return 1
     t0 = time.perf_counter()
-    bodies = [run_body(b, args.poses, args.seed) for b in SHARED_GARMENTS]
-    if args.transitions > 0:
-        for b in bodies:
-            b["transitions"] = run_transitions(b["body"], min(args.transitions, args.poses),
-                                               args.seed)
+    bodies = []
+    for body in SHARED_GARMENTS:
+        row, rotations = run_body(body, args.poses, args.seed)
+        if args.transitions > 0:
+            row["transitions"] = run_transitions(body, rotations[:args.transitions])
+        bodies.append(row)
     data = {"machine": machine_line(), "seed": args.seed, "poses": args.poses,
             "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
             "bodies": bodies, "elapsed_s": time.perf_counter() - t0}

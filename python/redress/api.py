@@ -405,9 +405,9 @@ class Binding:
         the conformed pose, default 1: the whole correction; at 0.9 a tenth of it had to be
         found again every frame, a slip of a tenth of the correction, which on held-out
         transitions to harder poses (``bench/HELDOUT.md``) is centimetres: there the
-        worst frame's temporal p99 fell 14.9 → 10.1 mm and the last frame's stretch p99
+        worst frame's temporal p99 fell 14.9 → 10.4 mm and the last frame's stretch p99
         was lower in 12 of 12 cases, on the shared sequences the worst-frame stretch p99
-        in 7 of 8 for 0.3–0.6 mm more temporal p99), and the relaxation of each later frame is pulled
+        in 7 of 8 for 0.05–0.6 mm more temporal p99), and the relaxation of each later frame is pulled
         toward that warm start (``sequence_inertia``, in [0, 1], default 0.08; 0 = off).
         All measured in ``bench/SEQUENCE.md`` on the 8 shared sequences: without inertia
         the garment slipped up to 8 mm over a shoulder in one frame (worst frame of the
