@@ -80,6 +80,10 @@ def _call(fn, *args, **kwargs):
 
 
 #: Metres per unit of the length units :func:`bind` understands by name.
+#: Strain-relaxation iterations of a dress when neither the call nor the binding names them
+#: (the core's default).
+DRESS_RELAX_ITERATIONS = 25
+
 UNITS = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048}
 
 #: Rest bodies shorter or taller than this (metres) get a warning that the unit looks wrong.
@@ -214,9 +218,13 @@ class Binding:
     """
 
     def __init__(self, garment: MeshData, body_rest: MeshData, options: dict[str, Any],
-                 layers: list[tuple[np.ndarray, np.ndarray]] | None = None):
+                 layers: list[tuple[np.ndarray, np.ndarray]] | None = None,
+                 start: np.ndarray | None = None):
         """``layers``: garments worn underneath at rest, inner to outer, as ``(vertices
-        (n_k, 3), faces (m_k, 3))``; the garment is kept outside them and the body."""
+        (n_k, 3), faces (m_k, 3))``; the garment is kept outside them and the body.
+        ``start``: positions ``(n, 3)`` (the meshes' unit) the rest repair starts from
+        instead of the garment's own (which stay the rest shape its stretch is measured
+        against); a layer pressed under the one worn over it starts there."""
         unknown = set(options) - _BIND_KEYS
         if unknown:
             from .errors import InvalidOptionError
@@ -241,9 +249,18 @@ class Binding:
         k = self.unit_scale
         core_options = {key: v for key, v in options.items() if key != "unit"}
         core_layers = None if layers is None else [(v * k, f) for v, f in layers]
+        core_start = None
+        if start is not None:
+            core_start = np.asarray(start, dtype=np.float64)
+            if core_start.shape != garment.vertices.shape:
+                raise MeshMismatchError(
+                    f"start positions have shape {core_start.shape}, the garment "
+                    f"{garment.vertices.shape}"
+                )
+            core_start = np.ascontiguousarray(core_start * k)
         self._core = _call(
             _core.Binding, garment.vertices * k, garment.faces, body_rest.vertices * k,
-            body_rest.faces, core_options, core_layers,
+            body_rest.faces, core_options, core_layers, core_start,
         )
 
     @property
@@ -432,7 +449,8 @@ class Binding:
         )
         relax = options.pop("sequence_relax_iterations", later.pop("sequence_relax_iterations", None))
         if relax is None:
-            full = options.get("relax_iterations", self.options.get("relax_iterations", 25))
+            full = options.get("relax_iterations",
+                               self.options.get("relax_iterations", DRESS_RELAX_ITERATIONS))
             relax = min(15, int(full))
         later["relax_iterations"] = relax
         vscale = float(options.pop("sequence_velocity_scale", later.pop("sequence_velocity_scale", 0.5)))

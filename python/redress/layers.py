@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from . import _core
-from .api import Binding, DressResult, MeshLike, _call, _points, as_mesh
+from .api import DRESS_RELAX_ITERATIONS, Binding, DressResult, MeshLike, _call, _points, as_mesh
 from .errors import InvalidOptionError, MeshMismatchError
 from .io.mesh import MeshData
 
@@ -66,11 +66,38 @@ def _facing_out(vertices: np.ndarray, faces: np.ndarray, body: MeshData) -> np.n
     return out
 
 
+def _yielded(garment: MeshData, outer: list[MeshData], body: MeshData, options: dict[str, Any],
+             layer_clearance: float) -> tuple[np.ndarray | None, dict[str, Any]]:
+    """``garment`` pressed under each of the ``outer`` garments (as modelled, inner to
+    outer) where it lies above one at rest, kept outside the body (``_core.layer_yield``):
+    where an inner layer is the looser one (a wide sleeve under a narrow cuff), it gives way
+    instead of stretching the outer layer over it. Returns the start positions of its rest
+    repair (the meshes' unit; ``None`` if nothing moved) and what moved (metres)."""
+    if not outer:
+        return None, {}
+    from .api import unit_scale
+
+    k = unit_scale(options.get("unit", "m"))
+    body_clearance = float(options.get("clearance", 0.002))
+    x = garment.vertices * k
+    total = {"pressed": 0, "above_after": 0, "max_move": 0.0}
+    for o in outer:
+        faces = _facing_out(o.vertices, o.faces, body)
+        x, rep = _call(_core.layer_yield, x, garment.faces, o.vertices * k, faces,
+                       body.vertices * k, body.faces, layer_clearance, body_clearance)
+        total["pressed"] += int(rep["pressed"])
+        total["above_after"] += int(rep["above_after"])
+    total["max_move"] = float(np.linalg.norm(x - garment.vertices * k, axis=1).max())
+    if total["pressed"] == 0:
+        return None, total
+    return x / k, total
+
+
 class LayeredBinding:
     """Garments bound inner → outer to one rest body. Make one with :func:`bind_layers`."""
 
     def __init__(self, garments: list[MeshData], body_rest: MeshData, options: dict[str, Any],
-                 layer_clearance: float = 0.001):
+                 layer_clearance: float = 0.001, inner_yield: bool = True):
         if not garments:
             raise InvalidOptionError("bind_layers needs at least one garment")
         if not 0.0 <= layer_clearance < 0.1:
@@ -81,21 +108,23 @@ class LayeredBinding:
         self.body_rest = body_rest
         self.layer_clearance = layer_clearance
         self.bindings: list[Binding] = []
+        #: Per layer, what pressing it under the layers over it did (empty dicts for the
+        #: outermost layer and without ``inner_yield``).
+        self.yield_reports: list[dict[str, Any]] = []
         inner: list[tuple[np.ndarray, np.ndarray]] = []
         for k, g in enumerate(garments):
-            # No strain relaxation in layers: relaxing the inner layer or the outer one let
-            # the outer cross the inner on 5-7% of its edges (female pair × fight02)
-            # against 0.2% without. Measured again after the relaxation was reweighted (shared
-            # pairs × 5 poses, mean outer edges crossing the inner): none 0.099%, inner only
-            # 0.55%, both 0.48%. The relaxed inner slides over the body (female × fight02:
-            # bunched 17% at the shoulders) under outer vertices bound to the body there,
-            # which end up to 20 mm behind it; anchoring the outer to the body alone instead
-            # of body + inner layer is worse either way (0.15% without relaxation).
+            start, report = (
+                _yielded(g, garments[k + 1:], body_rest, options, layer_clearance)
+                if inner_yield else (None, {})
+            )
+            self.yield_reports.append(report)
+            # No strain relaxation at rest: the settle is the rest repair. Dressing relaxes
+            # the outermost layer only (see `dress`).
             opts = {"relax_iterations": 0, **options}
             if k > 0:
                 # Keep at least the layer clearance from inner layers (and the body clearance).
                 opts["clearance"] = max(options.get("clearance", 0.002), layer_clearance)
-            self.bindings.append(Binding(g, body_rest, opts, layers=list(inner)))
+            self.bindings.append(Binding(g, body_rest, opts, layers=list(inner), start=start))
             bound = self.bindings[-1].bound_vertices
             inner.append((bound, _facing_out(bound, g.faces, body_rest)))
 
@@ -118,6 +147,19 @@ class LayeredBinding:
             # edges crossing it rose from 0.099% to 0.157% on average (shared pairs × 5
             # poses, bench/layers.py).
             opts = {"stretch_cap": 0.0, **options}
+            # No strain relaxation for a layer worn under another: the relaxed inner slides
+            # over the body (female pair × fight02: bunched 17% at the shoulders) under outer
+            # vertices bound to the body there, which end up to 20 mm behind it (shared
+            # pairs × 5 poses, mean outer edges through the inner: 0.099% unrelaxed, 0.55%
+            # inner relaxed). The outermost layer relaxes like a single garment: its stretch
+            # p99 mean 0.47 → 0.30 with edges through the inner 0.080% → 0.072% (with the
+            # core's closing layer edge pushes; settled at rest with the relaxation too,
+            # 0.30 and 0.10%; bench/layer_figures.py).
+            outermost = k + 1 == len(self.bindings)
+            if outermost:
+                opts.setdefault("relax_iterations", DRESS_RELAX_ITERATIONS)
+            else:
+                opts["relax_iterations"] = 0
             if k > 0:
                 opts["clearance"] = max(options.get("clearance", 0.002), self.layer_clearance)
             r = b._dress(body, opts, None, layers=[x.vertices for x in results])
@@ -141,16 +183,19 @@ class LayeredBinding:
 
 
 def bind_layers(garments: list[MeshLike], body_rest: MeshLike, *, layer_clearance: float = 0.001,
-                **options: Any) -> LayeredBinding:
+                inner_yield: bool = True, **options: Any) -> LayeredBinding:
     """Bind garments ``[inner, ..., outer]`` to ``body_rest``.
 
     At rest every layer is repaired to lie outside the body and outside every layer under
-    it (the repair reports say how much each moved). Options are those of
-    :func:`redress.bind`; ``layer_clearance`` (m, default 0.001) is the least gap between
-    layers.
+    it (the repair reports say how much each moved). With ``inner_yield`` (default) an
+    inner layer that lies above a layer worn over it is first pressed under it, toward the
+    body (its cloth buckles), so the outer layer is pushed out only by what is left
+    (``yield_reports`` say how much moved). Options are those of :func:`redress.bind`;
+    ``layer_clearance`` (m, default 0.001) is the least gap between layers.
     """
     gs = [as_mesh(g, f"garment {k}") for k, g in enumerate(garments)]
-    return LayeredBinding(gs, as_mesh(body_rest, "rest body"), options, layer_clearance)
+    return LayeredBinding(gs, as_mesh(body_rest, "rest body"), options, layer_clearance,
+                          inner_yield)
 
 
 def connected_pieces(faces: np.ndarray, n_vertices: int) -> np.ndarray:

@@ -96,16 +96,93 @@ def test_layer_figures_match_a_brute_force_count() -> None:
     assert r_in.report["crossing_layer_edges"] == 0
 
 
-def test_swapped_order_is_repaired_at_rest() -> None:
+def _stretch(x: np.ndarray, rest: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    length = np.linalg.norm(x[edges[:, 1]] - x[edges[:, 0]], axis=1)
+    return length / np.linalg.norm(rest[edges[:, 1]] - rest[edges[:, 0]], axis=1) - 1.0
+
+
+def test_swapped_order_is_repaired_at_rest_without_yield() -> None:
     body_v, body_f = _tube(0.05, 0.6, 60, 40)
     big = _tube(0.062, 0.3, 20, 28, y0=0.15, closed=False)
     small = _tube(0.056, 0.3, 24, 32, y0=0.15, closed=False)
     # Given outer-first: the second layer starts inside the first and must be pushed out.
-    layers = bind_layers([big, small], (body_v, body_f))
+    layers = bind_layers([big, small], (body_v, body_f), inner_yield=False)
     rep = layers.repair_reports[1]
     assert rep["inside_before"] > 0 and rep["inside_after"] == 0
     assert _crossing(layers.bindings[1].bound_vertices, layers.bindings[1].edges,
                      layers.bindings[0].bound_vertices, big[1]) == 0
+    # The outer layer took it all: stretched by about the radius ratio.
+    s = _stretch(layers.bindings[1].bound_vertices, small[0], layers.bindings[1].edges)
+    assert np.percentile(s, 99) > 0.1
+
+
+def test_layers_inner_yield_keeps_the_outer_layer_its_size() -> None:
+    # Regression (issue: layers): a loose inner layer under a tight outer one used to
+    # stretch the outer at rest by as much as the inner was loose (male pair: outer bound
+    # stretch p99 46%). The inner now gives way: pressed under the outer toward the body,
+    # compressed around, the outer keeps its size.
+    body_v, body_f = _tube(0.05, 0.6, 60, 40)
+    big = _tube(0.062, 0.3, 20, 28, y0=0.15, closed=False)
+    small = _tube(0.056, 0.3, 24, 32, y0=0.15, closed=False)
+    layers = bind_layers([big, small], (body_v, body_f))
+    y = layers.yield_reports[0]
+    assert y["pressed"] > 0.9 * len(big[0]) and y["above_after"] == 0
+    assert layers.yield_reports[1] == {}
+    inner, outer = (b.bound_vertices for b in layers.bindings)
+    assert _crossing(outer, layers.bindings[1].edges, inner, big[1]) == 0
+    # Analytic: the outer keeps its radius (within the clearances), the inner lies between
+    # the body's clearance and the outer's, never stretched.
+    r_out = np.hypot(outer[:, 0], outer[:, 2])
+    r_in = np.hypot(inner[:, 0], inner[:, 2])
+    assert np.abs(r_out - 0.056).max() < 0.0025
+    assert (r_in < r_out.max()).all() and (r_in > 0.05 + 0.002 - 1e-6).all()
+    assert np.percentile(_stretch(outer, small[0], layers.bindings[1].edges), 99) < 0.02
+    assert _stretch(inner, big[0], layers.bindings[0].edges).max() < 0.02
+    # Dressed in a pose the pair stays apart and outside the body.
+    posed = _bend(body_v, 0.6, np.pi / 2)
+    r_in_p, r_out_p = layers.dress(posed)
+    assert _crossing(r_out_p.vertices, r_out_p.binding.edges, r_in_p.vertices, big[1]) == 0
+    for r in (r_in_p, r_out_p):
+        d, _, _ = _core.signed_distance(posed, body_f, r.vertices)
+        assert (d > 0).all()
+
+
+def test_layer_yield_core_matches_the_analytic_radii() -> None:
+    body_v, body_f = _tube(0.05, 0.6, 60, 40)
+    inner_v, inner_f = _tube(0.062, 0.3, 20, 28, y0=0.15, closed=False)
+    outer_v, outer_f = _tube(0.056, 0.3, 24, 32, y0=0.15, closed=False)
+    x, rep = _core.layer_yield(inner_v, inner_f, outer_v, outer_f, body_v, body_f, 0.001, 0.002)
+    r = np.hypot(x[:, 0], x[:, 2])
+    # Under the outer tube's polygon (32 sides) by the gap, over the body's (40 sides) by its
+    # clearance: the polygons' radii at each vertex's angle, analytically.
+    theta = np.arctan2(-x[:, 2], x[:, 0])
+
+    def polygon_radius(radius: float, sides: int) -> np.ndarray:
+        half = np.pi / sides
+        off = np.mod(theta, 2 * half) - half  # angle from the nearest side's middle
+        return radius * np.cos(half) / np.cos(off)
+
+    assert (polygon_radius(0.056, 32) - r).min() >= 0.001 - 1e-6
+    assert (r - polygon_radius(0.05, 40)).min() >= 0.002 - 1e-6
+    assert rep["above_after"] == 0 and rep["pressed"] == len(inner_v)
+    assert abs(rep["max_move"] - np.linalg.norm(x - inner_v, axis=1).max()) < 1e-12
+
+
+def test_binding_start_positions_are_checked() -> None:
+    from redress.api import Binding
+    from redress.errors import InvalidMeshError, MeshMismatchError
+
+    body = redress.as_mesh(_tube(0.05, 0.6, 20, 16))
+    g = redress.as_mesh(_tube(0.056, 0.3, 8, 12, y0=0.15, closed=False))
+    plain = Binding(g, body, {})
+    same = Binding(g, body, {}, start=g.vertices)
+    assert np.array_equal(plain.bound_vertices, same.bound_vertices)
+    with pytest.raises(MeshMismatchError, match="start positions"):
+        Binding(g, body, {}, start=g.vertices[:-1])
+    bad = g.vertices.copy()
+    bad[3, 1] = np.nan
+    with pytest.raises(InvalidMeshError, match="start positions"):
+        Binding(g, body, {}, start=bad)
 
 
 def test_connected_pieces_labels_components() -> None:

@@ -149,7 +149,32 @@ impl Binding {
         layers: Vec<TriMesh>,
         options: BindOptions,
     ) -> Result<Self> {
+        Self::new_layered_from(garment, None, body, layers, options)
+    }
+
+    /// [`Binding::new_layered`] with the rest repair starting from `start` `(n, 3)` instead
+    /// of the garment's own positions (a layer pressed under the one over it:
+    /// [`crate::layer_yield`]). The garment's positions stay its rest shape, the one its
+    /// stretch is measured against; an edge `start` shortened by more than the dress's
+    /// default compression gets a working length that allows it (the cloth stays buckled).
+    pub fn new_layered_from(
+        garment: TriMesh,
+        start: Option<Vec<DVec3>>,
+        body: TriMesh,
+        layers: Vec<TriMesh>,
+        options: BindOptions,
+    ) -> Result<Self> {
         check_options(&options)?;
+        if let Some(s) = &start {
+            if s.len() != garment.positions.len() {
+                return Err(Error::Mismatch(format!(
+                    "the start positions have {} vertices but the garment has {}",
+                    s.len(),
+                    garment.positions.len()
+                )));
+            }
+            crate::mesh::validate_positions(s, "start positions")?;
+        }
         let body = Surface::new(body);
         let layers: Vec<Surface> = layers.into_iter().map(Surface::new).collect();
         let stacked = (!layers.is_empty()).then(|| Surface::new(stack(&body, &layers)));
@@ -161,10 +186,15 @@ impl Binding {
             rest: rest_len,
         };
         let adjacency = vertex_adjacency(garment.positions.len(), &springs.edges);
+        let start = start.unwrap_or_else(|| garment.positions.clone());
+        let working = Springs {
+            edges: springs.edges.clone(),
+            rest: buckled_lengths(&springs.rest, &edge_lengths(&start, &springs.edges)),
+        };
         let (bound, repair) = if options.repair {
-            repair_rest(col, &garment.positions, &springs, &adjacency, &options)
+            repair_rest(col, &start, &working, &adjacency, &options)
         } else {
-            (garment.positions.clone(), RepairReport::default())
+            (start, RepairReport::default())
         };
         let anchors = distance_map(stacked.as_ref().unwrap_or(&body), &bound, options.anchor);
         let mut b = Self {
@@ -174,7 +204,7 @@ impl Binding {
             faces: garment.faces,
             rest: garment.positions,
             bound,
-            working: springs.clone(),
+            working: working.clone(),
             springs,
             adjacency,
             anchors,
@@ -188,13 +218,7 @@ impl Binding {
             for steps in [0, crate::drape::DrapeOptions::default().steps] {
                 b.settle(steps)?;
                 let bound_len = edge_lengths(&b.bound, &b.springs.edges);
-                for ((w, l), r) in b
-                    .working
-                    .rest
-                    .iter_mut()
-                    .zip(bound_len)
-                    .zip(&b.springs.rest)
-                {
+                for ((w, l), r) in b.working.rest.iter_mut().zip(bound_len).zip(&working.rest) {
                     *w = r.max(l);
                 }
                 b.facing = crate::untangle::facing(&b.bound, &b.faces, &b.anchor_normals());
@@ -437,6 +461,17 @@ fn repair_rest(
     };
     report.max_move = moves.iter().copied().fold(0.0, f64::max);
     (x, report)
+}
+
+/// Working rest lengths `(e,)` of edges whose rest lengths are `rest` `(e,)` and whose
+/// lengths at the start of the repair are `start` `(e,)`: the rest length, or where the
+/// start is shorter than the dress's default compression allows, the length that allows it.
+fn buckled_lengths(rest: &[f64], start: &[f64]) -> Vec<f64> {
+    let keep = 1.0 - crate::dress::DressOptions::default().compression;
+    rest.iter()
+        .zip(start)
+        .map(|(&r, &l)| if keep > 0.0 { r.min(l / keep) } else { r })
+        .collect()
 }
 
 /// `steps` Jacobi steps of `D ← ½ D + ½ mean(D of neighbours)` on `D = x − x0`.

@@ -348,13 +348,13 @@ impl Binding {
             pin: &pin,
             normals: normals.as_deref(),
         };
-        let relaxed = opt.relax_iterations > 0 && self.layers.is_empty();
+        let relaxed = opt.relax_iterations > 0;
         // With the relaxation to come, the closing edge pushes wait for it: they are done
         // again after it anyway (measured on the 20 shared cases: 7 instead of 8 left with
         // a crossing edge, 3% less time). Skipping the last vertex recovery too is faster
         // still but left 11 with crossing edges: the drape then starts from inside. Over
-        // layers (no relaxation) the pushes stay: without them more outer edges cross
-        // the inner layer (0.60% → 0.82% on female_casualsuit01 × run01).
+        // layers without the relaxation the pushes stay: without them more outer edges
+        // cross the inner layer (0.60% → 0.82% on female_casualsuit01 × run01).
         let close_now = !relaxed;
         let mut hits = ctx.run(
             &mut x,
@@ -395,10 +395,15 @@ impl Binding {
         let t_drape = ms(t);
 
         let t = Instant::now();
-        // Over layers the relaxation is off: within its half-spaces, fixed for all its
-        // iterations, an outer garment shrinking back to size slips through the folds of
-        // the one under it (measured: 5.4% of outer edges crossing the inner layer on
-        // female_casualsuit01 over female_sportsuit01 × fight02, against 0.2% without).
+        // Over layers the relaxation runs as for a single garment (the caller turns it off
+        // for layers worn under another: `redress.layers`). Within its half-spaces, fixed
+        // for all its iterations, an outer garment shrinking back to size slips through the
+        // folds of the one under it, which the closing layer edge pushes must then take
+        // out ([`LAYER_EDGE_SWEEPS`]): with 4 of them 5.4% of outer edges crossed the inner
+        // layer on female_casualsuit01 over female_sportsuit01 × fight02, against 0.2%
+        // unrelaxed; with 16, and the inner layer pressed under the outer at rest
+        // ([`crate::layer_yield`]), 0.16% against 0.11% unrelaxed, for an outer stretch
+        // p99 of 0.55 against 0.91 (shared pairs × 5 poses: mean 0.30 against 0.48).
         let finish_rounds = if relaxed {
             if state.relax.is_none() {
                 state.relax = Some(RelaxModel::new(n, &self.working, &self.bound)?);
@@ -415,6 +420,9 @@ impl Binding {
             // vertex recovery follow, no adjustment round to pile the stretch up again
             // (with one, the stretch p99 gain of the relaxation was lost: 0.15 → 0.22 on
             // female_sportsuit01 × fight01).
+            // Over layers too: one round after it took the outer layer's stretch p99 mean
+            // back from 0.30 to 0.37 and left as many edges through the inner one (shared
+            // pairs × 5 poses; three rounds: 0.41).
             0
         } else {
             usize::from(opt.drape.steps > 0)
@@ -661,8 +669,18 @@ fn relax_in_planes(
     )
 }
 
-/// Extra pushes for the edges still crossing after the rounds.
+/// Extra pushes for the edges still crossing the body after the rounds.
 const EDGE_SWEEPS: usize = 4;
+
+/// Extra pushes for the edges still crossing a layer beneath, at the close and again after
+/// the last vertex recovery. An outer layer relaxed over a tight inner one (the two within
+/// a few millimetres of the body, a coarse outer edge's chord dipping below the gap) needs
+/// more of them than the body does: measured on the shared layered pairs × 5 poses (outer
+/// relaxed, inner pressed under it at rest), outer edges through the inner outside
+/// self-contact mean / worst 0.128% / 0.622% with 4, 0.091% / 0.311% with 16 at the close
+/// only, 0.072% / 0.155% with 16 at both, 0.075% / 0.155% with 32 at both; more sweeps
+/// on the body's edges cost the inner layer stretch (p99 mean 0.254 → 0.267).
+const LAYER_EDGE_SWEEPS: usize = 16;
 
 /// Push the crossing edges of `edges`, then again the ones still crossing, up to
 /// [`EDGE_SWEEPS`] more times; with `retest_moved`, every edge at a vertex that moved is
@@ -676,13 +694,14 @@ fn sweep_crossing_edges(
     x: &mut [DVec3],
     edges: &[[u32; 2]],
     retest_moved: bool,
+    sweeps: usize,
     mut push: impl FnMut(&mut [DVec3], &[[u32; 2]]) -> Vec<usize>,
 ) -> (usize, Vec<[u32; 2]>) {
     let mut before = if retest_moved { x.to_vec() } else { Vec::new() };
     let mut todo = push(x, edges);
     let mut total = todo.len();
     let mut list: Vec<[u32; 2]> = todo.iter().map(|&k| edges[k]).collect();
-    for _ in 0..EDGE_SWEEPS {
+    for _ in 0..sweeps {
         if todo.is_empty() {
             break;
         }
@@ -814,15 +833,16 @@ impl Rounds<'_> {
             // from the body costs about what it saves (58–92% of the shared garments'
             // edges are close enough to need the test anyway).
             let d: Vec<f64> = vec![0.0; x.len()];
-            let (pushes, left) = sweep_crossing_edges(x, &springs.edges, false, |x, list| {
-                recover_edge_list(col.body, x, list, &d, pinned, opt.edge_clearance())
-            });
+            let (pushes, left) =
+                sweep_crossing_edges(x, &springs.edges, false, EDGE_SWEEPS, |x, list| {
+                    recover_edge_list(col.body, x, list, &d, pinned, opt.edge_clearance())
+                });
             report.recovered_edges += pushes;
             suspects = left;
             if col.count() > 1 {
                 // Likewise for the edges still crossing a layer below.
                 report.recovered_edges +=
-                    sweep_crossing_edges(x, &springs.edges, true, |x, list| {
+                    sweep_crossing_edges(x, &springs.edges, true, LAYER_EDGE_SWEEPS, |x, list| {
                         let all = col.all_hits_at(x, hints, list);
                         recover_layer_edge_list(col, x, list, &all, pinned, opt.clearance)
                     })
@@ -892,7 +912,7 @@ impl Rounds<'_> {
         }
         let at_push = x.to_vec();
         let d: Vec<f64> = vec![0.0; x.len()];
-        report.recovered_edges += sweep_crossing_edges(x, &list, false, |x, l| {
+        report.recovered_edges += sweep_crossing_edges(x, &list, false, EDGE_SWEEPS, |x, l| {
             recover_edge_list(col.body, x, l, &d, pinned, opt.edge_clearance())
         })
         .0;
@@ -973,11 +993,12 @@ impl Rounds<'_> {
     ) -> usize {
         let (col, opt, springs) = (self.col, self.opt, &self.binding.working);
         let s = col.count();
-        report.recovered_edges += sweep_crossing_edges(x, &springs.edges, true, |x, list| {
-            let all = col.all_hits_at(x, hints, list);
-            recover_layer_edge_list(col, x, list, &all, pinned, opt.clearance)
-        })
-        .0;
+        report.recovered_edges +=
+            sweep_crossing_edges(x, &springs.edges, true, LAYER_EDGE_SWEEPS, |x, list| {
+                let all = col.all_hits_at(x, hints, list);
+                recover_layer_edge_list(col, x, list, &all, pinned, opt.clearance)
+            })
+            .0;
         let body = Colliders::body(col.body);
         let mut body_hints: Vec<u32> = hints.iter().step_by(s).copied().collect();
         let found = body.hits(x, &mut body_hints, opt.clearance);

@@ -16,6 +16,7 @@ pub mod drape;
 pub mod dress;
 pub mod dress_batch;
 pub mod error;
+pub mod layer_yield;
 pub mod mesh;
 pub mod pcg;
 pub mod point_triangle;

@@ -292,7 +292,8 @@ impl Binding {
     #[new]
     /// `layers`: garments worn underneath at rest, inner to outer, as `(vertices (n_k, 3),
     /// faces (m_k, 3))` (their bound positions), each oriented outward.
-    #[pyo3(signature = (garment_vertices, garment_faces, body_vertices, body_faces, options=None, layers=None))]
+    /// `start`: positions `(n, 3)` the rest repair starts from (default: the garment's own).
+    #[pyo3(signature = (garment_vertices, garment_faces, body_vertices, body_faces, options=None, layers=None, start=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -302,15 +303,19 @@ impl Binding {
         body_faces: PyReadonlyArray2<'_, i64>,
         options: Option<&Bound<'_, PyDict>>,
         layers: Option<Vec<(PyReadonlyArray2<'_, f64>, PyReadonlyArray2<'_, i64>)>>,
+        start: Option<PyReadonlyArray2<'_, f64>>,
     ) -> PyResult<Self> {
         let g = mesh(&garment_vertices, &garment_faces, "garment")?;
+        let start = start.map(|s| points(&s, "start positions")).transpose()?;
         let b = mesh(&body_vertices, &body_faces, "rest body")?;
         let mut ls = Vec::new();
         for (k, (v, f)) in layers.iter().flatten().enumerate() {
             ls.push(mesh(v, f, &format!("layer {k}"))?);
         }
         let opt = bind_options(options)?;
-        let inner = run(py, move || core::Binding::new_layered(g, b, ls, opt))?;
+        let inner = run(py, move || {
+            core::Binding::new_layered_from(g, start, b, ls, opt)
+        })?;
         let state = Mutex::new(inner.state());
         Ok(Self { inner, state })
     }
@@ -551,6 +556,52 @@ fn segments_cross<'py>(
     Ok(out.into_pyarray(py))
 }
 
+/// An inner garment layer `(inner_vertices (n, 3), inner_faces)` pressed under the outer
+/// layer `(outer_vertices, outer_faces)` (faces wound away from the body) and kept
+/// outside the closed body, metres (see `redress_core::layer_yield`). Returns `(x (n, 3),
+/// dict)` with `pressed`, `above_after`, `max_move`, `iterations`.
+#[pyfunction]
+#[pyo3(signature = (inner_vertices, inner_faces, outer_vertices, outer_faces, body_vertices, body_faces, layer_clearance=0.001, body_clearance=0.002))]
+#[allow(clippy::too_many_arguments)]
+fn layer_yield<'py>(
+    py: Python<'py>,
+    inner_vertices: PyReadonlyArray2<'py, f64>,
+    inner_faces: PyReadonlyArray2<'py, i64>,
+    outer_vertices: PyReadonlyArray2<'py, f64>,
+    outer_faces: PyReadonlyArray2<'py, i64>,
+    body_vertices: PyReadonlyArray2<'py, f64>,
+    body_faces: PyReadonlyArray2<'py, i64>,
+    layer_clearance: f64,
+    body_clearance: f64,
+) -> PyResult<(Arr2<'py, f64>, Bound<'py, PyDict>)> {
+    let inner = mesh(&inner_vertices, &inner_faces, "inner layer")?;
+    let outer = mesh(&outer_vertices, &outer_faces, "outer layer")?;
+    let body = mesh(&body_vertices, &body_faces, "body")?;
+    let (x, rep) = run(py, move || {
+        let edges = core::mesh::unique_edges(&inner.faces);
+        let rest = core::mesh::edge_lengths(&inner.positions, &edges);
+        let springs = core::position_adjust::Springs { edges, rest };
+        let opt = core::layer_yield::YieldOptions {
+            layer_clearance,
+            body_clearance,
+            ..Default::default()
+        };
+        core::layer_yield::layer_yield(
+            &inner.positions,
+            &springs,
+            &core::surface::Surface::new(outer),
+            &core::surface::Surface::new(body),
+            &opt,
+        )
+    })?;
+    let d = PyDict::new(py);
+    d.set_item("pressed", rep.pressed)?;
+    d.set_item("above_after", rep.above_after)?;
+    d.set_item("max_move", rep.max_move)?;
+    d.set_item("iterations", rep.iterations)?;
+    Ok((to_py(py, &x)?, d))
+}
+
 /// Provot position adjustment of `x` `(n, 3)` on `edges` `(e, 2)` with `rest` `(e,)`
 /// lengths; `weight` `(n,)` (0 = pinned). Returns `(x, dict)`.
 #[pyfunction]
@@ -691,5 +742,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(segments_cross, m)?)?;
     m.add_function(wrap_pyfunction!(position_adjust, m)?)?;
     m.add_function(wrap_pyfunction!(drape, m)?)?;
+    m.add_function(wrap_pyfunction!(layer_yield, m)?)?;
     Ok(())
 }
