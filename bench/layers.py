@@ -111,7 +111,14 @@ def run_pair(body: str, poses: list[str]) -> dict:
         print(f"{body} x {pose}: outer edges through the inner {100 * share:.3f}% "
               f"({count}), layered {t_layered:.0f} ms vs singles {sum(t_single):.0f} ms",
               flush=True)
+    bound_p99 = []
+    for b in layered.bindings:
+        e = np.asarray(b.edges)
+        rest_len = np.linalg.norm(b.rest_vertices[e[:, 1]] - b.rest_vertices[e[:, 0]], axis=1)
+        bound_len = np.linalg.norm(b.bound_vertices[e[:, 1]] - b.bound_vertices[e[:, 0]], axis=1)
+        bound_p99.append(float(np.percentile(np.maximum(bound_len / rest_len - 1.0, 0.0), 99)))
     return {"body": body, "garments": list(names), "rest_repair": layered.repair_reports,
+            "inner_yield": layered.yield_reports, "bound_stretch_p99": bound_p99,
             "poses": rows}
 
 
@@ -144,6 +151,21 @@ def run_pieces(poses: list[str]) -> list[dict]:
             out.append({"garment": path.stem, "pieces": n_pieces, "order": [int(k) for k in pieces.order],
                         "poses": rows})
     return out
+
+
+def _yield_lines(p: dict) -> list[str]:
+    """The rest fit's inner yield and bound stretch of a pair, as Markdown lines."""
+    y = (p.get("inner_yield") or [{}])[0]
+    lines = []
+    if y:
+        lines.append(f"Inner layer pressed under the outer at rest (`layer_yield`): "
+                     f"{y['pressed']} vertices, largest move {1000 * y['max_move']:.1f} mm, "
+                     f"{y['above_after']} left above it for the outer's repair to push out.")
+    if p.get("bound_stretch_p99"):
+        lines.append("Bound (repaired rest) stretch p99 against the garments as modelled: "
+                     + ", ".join(f"{g} {s:.3f}" for g, s in zip(p["garments"],
+                                                                p["bound_stretch_p99"])) + ".")
+    return [*lines, ""] if lines else []
 
 
 def write_markdown(path: Path, data: dict) -> None:
@@ -180,6 +202,7 @@ def write_markdown(path: Path, data: dict) -> None:
                       f"{g}: {r.get('moved', 0)} vertices moved, largest "
                       f"{1000 * r.get('max_move', 0.0):.1f} mm, {r.get('inside_after', 0)} "
                       "inside after" for g, r in zip(p["garments"], p["rest_repair"])), "",
+                  *_yield_lines(p),
                   "| pose | outer edges through the inner | layer | inside | body-crossing "
                   "edges | stretch p99 | stretch max | cusp share | layered ms | singles ms "
                   "| ratio |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- "
