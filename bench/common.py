@@ -186,3 +186,36 @@ def write_results(out: Path, json_name: str, md_name: str, data: dict,
         json.dump(data, fh, indent=1, default=float)
     render(out / md_name, data)
     print(f"wrote {out / json_name} and {out / md_name} ({data['elapsed_s']:.0f} s)")
+
+
+def figures_main(argv: list[str] | None, doc: str, name: str, selector: tuple[str, str, str],
+                 run: Callable[[dict, dict, str], list[dict]],
+                 summary: Callable[[list[dict]], str]) -> int:
+    """The command line of the quick figures tools (``bench/figures.py``,
+    ``bench/layer_figures.py``): dress options and bind options as JSON, one selector
+    ``(flag, default, help)`` handed to ``run`` as a string, ``--json``; prints the rows'
+    summary line. Returns the exit status (1 without the shared assets or without rows)."""
+    import argparse
+    import json
+    import sys
+
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--options", default="{}", help="dress options, JSON")
+    ap.add_argument("--bind-options", default="{}", help="bind options, JSON")
+    flag, default, help_text = selector
+    ap.add_argument(flag, default=default, help=help_text)
+    ap.add_argument("--json", help="also write the rows and summary here")
+    args = ap.parse_args(argv)
+    if not (SHARED / "makehuman").is_dir():
+        print(f"{name}: no shared assets at {SHARED}", file=sys.stderr)
+        return 1
+    rows = run(json.loads(args.options), json.loads(args.bind_options),
+               getattr(args, flag.lstrip("-").replace("-", "_")))
+    if not rows:
+        print(f"{name}: no case matches", file=sys.stderr)
+        return 1
+    line = summary(rows)
+    print(line)
+    if args.json:
+        Path(args.json).write_text(json.dumps({"rows": rows, "summary": line}, indent=1))
+    return 0

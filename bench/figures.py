@@ -13,8 +13,6 @@ Reads ``../shared/assets`` (or ``REDRESS_SHARED_ASSETS``); fails with a message 
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -23,7 +21,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import SHARED, cases, load  # noqa: E402
+from common import cases, figures_main, load  # noqa: E402
 
 FIELDS = ("inside", "crossing_edges", "stretch_p99", "stretch_max", "cusp_share")
 
@@ -71,24 +69,8 @@ def summary(rows: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--options", default="{}", help="dress options, JSON")
-    ap.add_argument("--bind-options", default="{}", help="bind options, JSON")
-    ap.add_argument("--filter", default="", help="only cases whose name contains this")
-    ap.add_argument("--json", help="also write the rows and summary here")
-    args = ap.parse_args(argv)
-    if not (SHARED / "makehuman").is_dir():
-        print(f"figures: no shared assets at {SHARED}", file=sys.stderr)
-        return 1
-    rows = run(json.loads(args.options), json.loads(args.bind_options), args.filter)
-    if not rows:
-        print("figures: no case matches", file=sys.stderr)
-        return 1
-    line = summary(rows)
-    print(line)
-    if args.json:
-        Path(args.json).write_text(json.dumps({"rows": rows, "summary": line}, indent=1))
-    return 0
+    return figures_main(argv, __doc__, "figures",
+                        ("--filter", "", "only cases whose name contains this"), run, summary)
 
 
 if __name__ == "__main__":

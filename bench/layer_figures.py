@@ -15,8 +15,6 @@ Reads ``../shared/assets`` (or ``REDRESS_SHARED_ASSETS``); fails with a message 
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -24,7 +22,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import SHARED, SHARED_POSES, load  # noqa: E402
+from common import SHARED_POSES, figures_main, load  # noqa: E402
 from layers import PAIRS, ROOT, crossing_share  # noqa: E402
 
 FIELDS = ("inside", "crossing_edges", "stretch_p99", "stretch_max", "cusp_share")
@@ -69,22 +67,10 @@ def summary(rows: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--options", default="{}", help="dress options, JSON")
-    ap.add_argument("--bind-options", default="{}", help="bind_layers options, JSON")
-    ap.add_argument("--poses", default=",".join(SHARED_POSES), help="comma-separated poses")
-    ap.add_argument("--json", help="also write the rows and summary here")
-    args = ap.parse_args(argv)
-    if not (SHARED / "makehuman").is_dir():
-        print(f"layer_figures: no shared assets at {SHARED}", file=sys.stderr)
-        return 2
-    rows = run(json.loads(args.options), json.loads(args.bind_options), args.poses.split(","))
-    line = summary(rows)
-    print(line)
-    if args.json:
-        Path(args.json).write_text(json.dumps({"rows": rows, "summary": line}, indent=1))
-    return 0
+    return figures_main(argv, __doc__, "layer_figures",
+                        ("--poses", ",".join(SHARED_POSES), "comma-separated poses"),
+                        lambda o, b, poses: run(o, b, poses.split(",")), summary)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())
