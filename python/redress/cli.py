@@ -155,8 +155,9 @@ def _cmd_dress(args: argparse.Namespace) -> int:
     if args.split_pieces or len(meshes) > 1:
         from . import layers  # written by the lead; imported only when needed
 
-        binder = (layers.bind_pieces(meshes[0], rest, order=None, **bind_opts)
-                  if args.split_pieces else layers.bind_layers(meshes, rest, **bind_opts))
+        layer_opts = {**bind_opts, "inner_yield": not args.no_inner_yield}
+        binder = (layers.bind_pieces(meshes[0], rest, order=None, **layer_opts)
+                  if args.split_pieces else layers.bind_layers(meshes, rest, **layer_opts))
         timings["bind"] = _ms(t0)
         t0 = time.perf_counter()
         results = binder.dress(posed, **dress_opts)
@@ -192,6 +193,8 @@ def _cmd_dress(args: argparse.Namespace) -> int:
         if len(layers_json) > 1:
             data["garment"] = names
             data["layers"] = layers_json
+            for entry, y in zip(layers_json, binder.yield_reports):
+                entry["inner_yield"] = y
         _write_json(args.report, data)
     where = "outside self-contact" if args.self_contact else "incl. self-contact zones"
     for n, f in zip(names, figs):
@@ -649,6 +652,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--report-dir", metavar="DIR", help="write the full fit report (HTML...)")
     p.add_argument("--split-pieces", action="store_true",
                    help="split one garment into its connected pieces, layered")
+    p.add_argument("--no-inner-yield", action="store_true",
+                   help="layers: keep inner layers as modelled at rest (by default an inner "
+                        "layer lying above the one over it is pressed under it, and the outer "
+                        "layer is pushed out only by what is left)")
     _dress_options(p)
     p.set_defaults(run=_cmd_dress)
 

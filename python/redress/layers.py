@@ -226,7 +226,7 @@ class PiecesBinding:
     """One mesh whose connected pieces lie over each other, dressed as layers."""
 
     def __init__(self, mesh: MeshData, body_rest: MeshData, order: list[int] | None,
-                 options: dict[str, Any], layer_clearance: float):
+                 options: dict[str, Any], layer_clearance: float, inner_yield: bool = True):
         self.mesh = mesh
         labels = connected_pieces(mesh.faces, len(mesh.vertices))
         n_pieces = int(labels.max()) + 1
@@ -247,7 +247,7 @@ class PiecesBinding:
             fmask = labels[mesh.faces[:, 0]] == p
             garments.append(MeshData(mesh.vertices[idx], remap[mesh.faces[fmask]]))
             self.piece_vertices.append(idx)
-        self.layers = LayeredBinding(garments, body_rest, options, layer_clearance)
+        self.layers = LayeredBinding(garments, body_rest, options, layer_clearance, inner_yield)
 
     def dress(self, body_posed: Any, **options: Any) -> DressResult:
         """Dress all pieces as layers; one :class:`DressResult` in the mesh's vertex order
@@ -315,9 +315,11 @@ def _overlap_depth(mesh: MeshData, labels: np.ndarray, n_pieces: int, body_dista
 
 
 def bind_pieces(mesh: MeshLike, body_rest: MeshLike, order: list[int] | None = None, *,
-                layer_clearance: float = 0.001, **options: Any) -> PiecesBinding:
+                layer_clearance: float = 0.001, inner_yield: bool = True,
+                **options: Any) -> PiecesBinding:
     """Treat the connected pieces of ``mesh`` as layers, inner → outer by their rest distance
     to the body where they overlap each other (or the given ``order`` of piece indices,
-    pieces numbered by their lowest vertex index)."""
+    pieces numbered by their lowest vertex index); ``layer_clearance`` and ``inner_yield`` as
+    in :func:`bind_layers`."""
     return PiecesBinding(as_mesh(mesh, "garment"), as_mesh(body_rest, "rest body"), order,
-                         options, layer_clearance)
+                         options, layer_clearance, inner_yield)

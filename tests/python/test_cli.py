@@ -276,7 +276,14 @@ def test_dress_layers_and_pieces(tmp_path: Path) -> None:
     assert main(args + ["--report", str(tmp_path / "l.json")]) == 0
     n = len(read_mesh(GARMENT).vertices)
     assert len(read_mesh(oa).vertices) == n == len(read_mesh(ob).vertices)
-    assert len(json.loads((tmp_path / "l.json").read_text())["layers"]) == 2
+    report = json.loads((tmp_path / "l.json").read_text())["layers"]
+    assert len(report) == 2
+    # The same garment twice: the inner copy lies on the outer one, so it is pressed under
+    # it at rest; the outermost layer has nothing over it.
+    assert report[0]["inner_yield"]["pressed"] > 0 and report[1]["inner_yield"] == {}
+    assert main(args + ["--no-inner-yield", "--report", str(tmp_path / "n.json")]) == 0
+    plain = json.loads((tmp_path / "n.json").read_text())["layers"]
+    assert plain[0]["inner_yield"] == {}
     assert main(_dress_args(op) + ["--split-pieces"] + FAST) == 0
     assert np.array_equal(read_mesh(op).faces, read_mesh(GARMENT).faces)
 
