@@ -403,7 +403,8 @@ impl Binding {
         // layer on female_casualsuit01 over female_sportsuit01 × fight02, against 0.2%
         // unrelaxed; with 16, and the inner layer pressed under the outer at rest
         // ([`crate::layer_yield`]), 0.16% against 0.11% unrelaxed, for an outer stretch
-        // p99 of 0.55 against 0.91 (shared pairs × 5 poses: mean 0.30 against 0.48).
+        // p99 of 0.55 against 0.91 (shared pairs × 5 poses: mean 0.30 against 0.47, edges
+        // through the inner 0.072% against 0.080%).
         let finish_rounds = if relaxed {
             if state.relax.is_none() {
                 state.relax = Some(RelaxModel::new(n, &self.working, &self.bound)?);
@@ -420,9 +421,10 @@ impl Binding {
             // vertex recovery follow, no adjustment round to pile the stretch up again
             // (with one, the stretch p99 gain of the relaxation was lost: 0.15 → 0.22 on
             // female_sportsuit01 × fight01).
-            // Over layers too: one round after it took the outer layer's stretch p99 mean
-            // back from 0.30 to 0.37 and left as many edges through the inner one (shared
-            // pairs × 5 poses; three rounds: 0.41).
+            // Over layers too: one round after it (run01, standing02 and fight02 of the shared
+            // pairs, 4 closing sweeps) took the outer layer's stretch p99 mean from 0.31 to
+            // 0.44 for 17% fewer edges through the inner one (the core's count); three
+            // rounds, 0.44 and 22% fewer.
             0
         } else {
             usize::from(opt.drape.steps > 0)
