@@ -168,6 +168,22 @@ def test_layer_yield_core_matches_the_analytic_radii() -> None:
     assert abs(rep["max_move"] - np.linalg.norm(x - inner_v, axis=1).max()) < 1e-12
 
 
+def test_layer_yield_refuses_bad_meshes() -> None:
+    from redress.api import _call
+    from redress.errors import InvalidMeshError
+
+    body_v, body_f = _tube(0.05, 0.6, 20, 16)
+    inner_v, inner_f = _tube(0.062, 0.3, 8, 12, y0=0.15, closed=False)
+    outer_v, outer_f = _tube(0.056, 0.3, 8, 12, y0=0.15, closed=False)
+    bad = inner_v.copy()
+    bad[0, 0] = np.nan
+    with pytest.raises(InvalidMeshError, match="inner layer"):
+        _call(_core.layer_yield, bad, inner_f, outer_v, outer_f, body_v, body_f)
+    with pytest.raises(InvalidMeshError, match="outer layer"):
+        _call(_core.layer_yield, inner_v, inner_f, outer_v, outer_f + len(outer_v), body_v,
+              body_f)
+
+
 def test_binding_start_positions_are_checked() -> None:
     from redress.api import Binding
     from redress.errors import InvalidMeshError, MeshMismatchError
