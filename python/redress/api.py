@@ -79,11 +79,11 @@ def _call(fn, *args, **kwargs):
         raise from_core(exc) from None
 
 
-#: Metres per unit of the length units :func:`bind` understands by name.
 #: Strain-relaxation iterations of a dress when neither the call nor the binding names them
 #: (the core's default).
 DRESS_RELAX_ITERATIONS = 25
 
+#: Metres per unit of the length units :func:`bind` understands by name.
 UNITS = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048}
 
 #: Rest bodies shorter or taller than this (metres) get a warning that the unit looks wrong.

@@ -66,10 +66,12 @@ def _facing_out(vertices: np.ndarray, faces: np.ndarray, body: MeshData) -> np.n
     return out
 
 
-def _yielded(garment: MeshData, outer: list[MeshData], body: MeshData, options: dict[str, Any],
+def _yielded(garment: MeshData, outer: list[tuple[MeshData, np.ndarray]], body: MeshData,
+             options: dict[str, Any],
              layer_clearance: float) -> tuple[np.ndarray | None, dict[str, Any]]:
     """``garment`` pressed under each of the ``outer`` garments (as modelled, inner to
-    outer) where it lies above one at rest, kept outside the body (``_core.layer_yield``):
+    outer, each with its faces wound away from the body: :func:`_facing_out`) where it lies
+    above one at rest, kept outside the body (``_core.layer_yield``):
     where an inner layer is the looser one (a wide sleeve under a narrow cuff), it gives way
     instead of stretching the outer layer over it. Returns the start positions of its rest
     repair (the meshes' unit; ``None`` if nothing moved) and what moved (metres)."""
@@ -81,8 +83,7 @@ def _yielded(garment: MeshData, outer: list[MeshData], body: MeshData, options: 
     body_clearance = float(options.get("clearance", 0.002))
     x = garment.vertices * k
     total = {"pressed": 0, "above_after": 0, "max_move": 0.0}
-    for o in outer:
-        faces = _facing_out(o.vertices, o.faces, body)
+    for o, faces in outer:
         x, rep = _call(_core.layer_yield, x, garment.faces, o.vertices * k, faces,
                        body.vertices * k, body.faces, layer_clearance, body_clearance)
         total["pressed"] += int(rep["pressed"])
@@ -112,9 +113,12 @@ class LayeredBinding:
         #: outermost layer and without ``inner_yield``).
         self.yield_reports: list[dict[str, Any]] = []
         inner: list[tuple[np.ndarray, np.ndarray]] = []
+        # Each garment as modelled, wound outward once: the ceiling of every layer under it.
+        ceilings = ([(g, _facing_out(g.vertices, g.faces, body_rest)) for g in garments[1:]]
+                    if inner_yield else [])
         for k, g in enumerate(garments):
             start, report = (
-                _yielded(g, garments[k + 1:], body_rest, options, layer_clearance)
+                _yielded(g, ceilings[k:], body_rest, options, layer_clearance)
                 if inner_yield else (None, {})
             )
             self.yield_reports.append(report)
