@@ -20,6 +20,14 @@ pose it measures
 For every shared garment with several connected pieces (:func:`redress.layers.bind_pieces`)
 it measures (a) between each piece and the pieces under it.
 
+For the same pairs on every shared transition sequence (``sequences/<pose>_transition.npz``,
+24 frames from the rest pose) it runs :meth:`redress.layers.LayeredBinding.dress_sequence`
+and measures per frame (a) (the last frame with the pose's self-contact mask, the others
+unmasked, as ``bench/sequence.py``), each layer's temporal measure (p99 over its vertices of
+|displacement − displacement of its rest body point|, :func:`redress.layers.body_anchors`),
+frame 0 against each layer's repaired rest fit, and the warm frames' median time against a
+cold layered dress of the same frame.
+
 Writes ``bench/layers_results.json`` and ``bench/LAYERS.md``; ``--quick``: one pair, one pose.
 """
 
@@ -168,6 +176,90 @@ def _yield_lines(p: dict) -> list[str]:
     return [*lines, ""] if lines else []
 
 
+SEQUENCES = ("run01", "fight01")
+TEMPORAL_TARGET_MM = 5.0
+
+
+def run_sequences(body: str, sequences: tuple[str, ...] = SEQUENCES) -> list[dict]:
+    """The layered pair of ``body`` over each transition sequence (see the module text)."""
+    from redress.io.mesh import MeshData
+    from redress.layers import bind_layers, body_anchors
+
+    root = ROOT / body
+    rest = load(root / "body" / "rest.obj")
+    layered = bind_layers([load(root / "garments" / f"{g}.obj") for g in PAIRS[body]], rest)
+    anchors = [body_anchors(b.bound_vertices, MeshData(*rest)) for b in layered.bindings]
+    out = []
+    for seq in sequences:
+        frames = np.load(root / "sequences" / f"{seq}_transition.npz")["vertices"]
+        last_mask = np.load(root / "poses" / f"{seq}_selfcontact.npy")
+        none = np.zeros(len(rest[0]), dtype=bool)
+        shares, counts, temporal, warm_ms, cold_ms, p99 = [], [], [[], []], [], [], [[], []]
+        frame0, prev = [], None
+        for k, results in enumerate(layered.dress_sequence(frames)):
+            mask = last_mask if k == len(frames) - 1 else none
+            count, share = crossing_share(results[1], results[:1], frames[k], rest[1], mask)
+            counts.append(count)
+            shares.append(share)
+            points = [np.einsum("nk,nkd->nd", bary, frames[k][rest[1][tri]])
+                      for tri, bary in anchors]
+            for i, r in enumerate(results):
+                p99[i].append(float(r.report["stretch_p99"]))
+                if prev is not None:
+                    slip = (r.vertices - prev[i][0]) - (points[i] - prev[i][1])
+                    temporal[i].append(float(1e3 * np.percentile(np.linalg.norm(slip, axis=1),
+                                                                 99)))
+            if k == 0:
+                frame0 = [float(1e3 * np.abs(r.vertices - r.binding.bound_vertices).max())
+                          for r in results]
+            else:
+                warm_ms.append(sum(r.timings_ms["total"] for r in results))
+                cold = layered.dress(frames[k])
+                cold_ms.append(sum(r.timings_ms["total"] for r in cold))
+            prev = [(r.vertices, pt) for r, pt in zip(results, points)]
+        row = {"body": body, "sequence": seq, "garments": list(PAIRS[body]),
+               "crossing_share_max": max(shares), "crossing_edges_max": max(counts),
+               "crossing_share_mean": float(np.mean(shares)),
+               "temporal_p99_mm_max": [max(t) for t in temporal],
+               "frame0_max_mm": frame0, "stretch_p99_max": [max(v) for v in p99],
+               "warm_median_ms": float(np.median(warm_ms)),
+               "cold_median_ms": float(np.median(cold_ms))}
+        row["speedup"] = row["cold_median_ms"] / row["warm_median_ms"]
+        out.append(row)
+        print(f"{body} x {seq} (layered sequence): outer through the inner max "
+              f"{100 * row['crossing_share_max']:.3f}%, temporal max "
+              f"{', '.join(f'{t:.2f}' for t in row['temporal_p99_mm_max'])} mm, frame 0 "
+              f"{', '.join(f'{t:.2f}' for t in frame0)} mm, warm {row['warm_median_ms']:.0f} "
+              f"vs cold {row['cold_median_ms']:.0f} ms", flush=True)
+    return out
+
+
+def _sequence_lines(rows: list[dict]) -> list[str]:
+    if not rows:
+        return []
+    lines = ["## Layered sequences (`LayeredBinding.dress_sequence`)", "",
+             "Each layer warm-started from its own previous frame with the budget of "
+             "`Binding.dress_sequence`, over the layers beneath in the same frame. Outer edges "
+             "through the inner: worst frame (the last frame masked by the pose's self-contact "
+             "zone, the others unmasked). Temporal: worst frame, per layer (inner, outer), "
+             f"target ≤ {TEMPORAL_TARGET_MM:g} mm. Frame 0 (the rest pose): largest move from "
+             "each layer's repaired rest fit. Time: median over frames 1–23 of the layered "
+             "warm frame against a cold layered dress of the same frame.", "",
+             "| pair | sequence | outer edges through the inner, worst frame (mean) | "
+             "temporal p99 mm inner / outer | frame 0 mm inner / outer | stretch p99 worst "
+             "inner / outer | warm / cold ms |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        t = r["temporal_p99_mm_max"]
+        lines.append(
+            f"| {r['garments'][0]} under {r['garments'][1]} | {r['sequence']} | "
+            f"{100 * r['crossing_share_max']:.3f}% ({r['crossing_edges_max']}; mean "
+            f"{100 * r['crossing_share_mean']:.3f}%) | {t[0]:.2f} / {t[1]:.2f} | "
+            f"{r['frame0_max_mm'][0]:.2f} / {r['frame0_max_mm'][1]:.2f} | "
+            f"{r['stretch_p99_max'][0]:.3f} / {r['stretch_p99_max'][1]:.3f} | "
+            f"{r['warm_median_ms']:.0f} / {r['cold_median_ms']:.0f} ({r['speedup']:.2f}×) |")
+    return lines + [""]
+
+
 def write_markdown(path: Path, data: dict) -> None:
     from redress.io.atomic import atomic_write
 
@@ -228,6 +320,7 @@ def write_markdown(path: Path, data: dict) -> None:
         lines.append(f"| {g['garment']} | {g['pieces']} | {g['order']} | " + " | ".join(cells)
                      + " |")
     lines.append("")
+    lines += _sequence_lines(data.get("sequences", []))
     with atomic_write(path, "w") as fh:
         fh.write("\n".join(lines))
 
@@ -245,10 +338,12 @@ def main(argv: list[str] | None = None) -> int:
     bodies = list(PAIRS)[:1] if args.quick else list(PAIRS)
     pairs = [run_pair(b, poses) for b in bodies]
     pieces = [] if args.quick else run_pieces(poses)
+    sequences = [] if args.quick else [r for b in bodies for r in run_sequences(b)]
     machine = machine_line()
     data = {"quick": args.quick, "machine": machine,
             "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
             "target_crossing_share": CROSSING_TARGET, "pairs": pairs, "pieces": pieces,
+            "sequences": sequences,
             "elapsed_s": time.perf_counter() - t0}
     write_results(Path(args.out), "layers_results.json", "LAYERS.md", data, write_markdown)
     return 0

@@ -211,6 +211,50 @@ def _open_edge_count(faces: np.ndarray) -> int:
     return int((counts == 1).sum())
 
 
+class SequencePlan:
+    """The options of each frame of a sequence and the warm start carried between frames.
+
+    ``options`` are dress options plus the ``sequence_*`` ones (see
+    :meth:`Binding.dress_sequence`); ``binding_options`` the binding's own (its default
+    relaxation). ``first`` holds the first frame's options (a full dress), ``later`` the
+    reduced budget of every later frame.
+    """
+
+    def __init__(self, options: dict[str, Any], binding_options: dict[str, Any]):
+        first = dict(options)
+        seq = {k: first.pop(k) for k in list(first) if k in _SEQUENCE_KEYS}
+        later = dict(first)
+        later["rounds"] = seq.get("sequence_rounds", 0)
+        later["adjust_passes"] = seq.get("sequence_adjust_passes", 20)
+        later["drape_steps"] = seq.get("sequence_drape_steps", 1)
+        relax = seq.get("sequence_relax_iterations")
+        if relax is None:
+            full = first.get("relax_iterations",
+                             binding_options.get("relax_iterations", DRESS_RELAX_ITERATIONS))
+            relax = min(15, int(full))
+        later["relax_iterations"] = relax
+        later["inertia"] = float(seq.get("sequence_inertia", 0.08))
+        #: Options of the first frame.
+        self.first = first
+        #: Options of every later frame.
+        self.later = later
+        self.velocity_scale = float(seq.get("sequence_velocity_scale", 0.5))
+        self.correction_scale = float(seq.get("sequence_correction_scale", 1.0))
+
+    def warm(self, prev: DressResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The warm start of the frame after ``prev``: its correction carried over the
+        conformed pose, its conformed positions and its scaled velocities."""
+        carried = prev.conformed + self.correction_scale * (prev.vertices - prev.conformed)
+        return carried, prev.conformed, self.velocity_scale * prev.velocities
+
+
+_SEQUENCE_KEYS = frozenset({
+    "sequence_rounds", "sequence_adjust_passes", "sequence_drape_steps",
+    "sequence_relax_iterations", "sequence_velocity_scale", "sequence_correction_scale",
+    "sequence_inertia",
+})
+
+
 class Binding:
     """A garment bound to a rest body: built once, dressed onto any pose of that body.
 
@@ -439,33 +483,14 @@ class Binding:
         :class:`DressResult` per frame; memory does not grow with the length of the
         sequence.
         """
-        later = dict(options)
-        later["rounds"] = options.pop("sequence_rounds", later.pop("sequence_rounds", 0))
-        later["adjust_passes"] = options.pop(
-            "sequence_adjust_passes", later.pop("sequence_adjust_passes", 20)
-        )
-        later["drape_steps"] = options.pop(
-            "sequence_drape_steps", later.pop("sequence_drape_steps", 1)
-        )
-        relax = options.pop("sequence_relax_iterations", later.pop("sequence_relax_iterations", None))
-        if relax is None:
-            full = options.get("relax_iterations",
-                               self.options.get("relax_iterations", DRESS_RELAX_ITERATIONS))
-            relax = min(15, int(full))
-        later["relax_iterations"] = relax
-        vscale = float(options.pop("sequence_velocity_scale", later.pop("sequence_velocity_scale", 0.5)))
-        cscale = float(options.pop("sequence_correction_scale",
-                                   later.pop("sequence_correction_scale", 1.0)))
-        later["inertia"] = float(options.pop("sequence_inertia", later.pop("sequence_inertia", 0.08)))
+        plan = SequencePlan(options, self.options)
         prev: DressResult | None = None
         for k, frame in enumerate(frames):
             body = self._body(frame)
             if prev is None:
-                prev = self._dress(body, options, None)
+                prev = self._dress(body, plan.first, None)
             else:
-                carried = prev.conformed + cscale * (prev.vertices - prev.conformed)
-                warm = (carried, prev.conformed, vscale * prev.velocities)
-                prev = self._dress(body, later, warm)
+                prev = self._dress(body, plan.later, plan.warm(prev))
             prev.report["frame"] = k
             yield prev
 

@@ -300,76 +300,153 @@ def _summary(per_frame: list[dict]) -> dict:
     return out
 
 
+class _DeferredInterrupt:
+    """Holds Ctrl-C back while every output of one frame is appended (so the files of
+    several layers stop on the same frame), then raises it."""
+
+    def __enter__(self) -> _DeferredInterrupt:
+        import signal
+        import threading
+
+        self.hit = False
+        self.old = None
+        if threading.current_thread() is threading.main_thread():
+            self.old = signal.signal(signal.SIGINT, self._hold)
+        return self
+
+    def _hold(self, signum: int, frame: Any) -> None:
+        self.hit = True
+
+    def __exit__(self, *exc: object) -> None:
+        import signal
+
+        if self.old is not None:
+            signal.signal(signal.SIGINT, self.old)
+        if self.hit:
+            raise KeyboardInterrupt
+
+
 def _cmd_sequence(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from . import quality
-    from .api import bind
     from .io.frames import open_frame_sink, read_frames
     from .io.mesh import read_mesh
 
-    garment = read_mesh(args.garment)
+    garments, outputs = args.garment, args.output
+    if len(outputs) != len(garments):
+        raise InvalidOptionError(f"{len(garments)} --garment but {len(outputs)} --output given")
+    if args.split_pieces and len(garments) != 1:
+        raise InvalidOptionError("--split-pieces takes exactly one --garment")
+    meshes = [read_mesh(g) for g in garments]
     rest = read_mesh(args.body_rest)
     frames = read_frames(args.frames, n_vertices=len(rest.vertices))
     mask = _read_mask(args.self_contact, len(rest.vertices))
     bind_opts, dress_opts = _options(args)
     t0 = time.perf_counter()
-    binding = bind(garment, rest, **bind_opts)
+    stream, anchors, repairs, scale = _sequence_stream(args, meshes, rest, frames, bind_opts,
+                                                       dress_opts)
     bind_ms = _ms(t0)
-    per_frame: list[dict] = []
+    names = [Path(g).stem for g in garments]
+    layered = len(outputs) > 1
+    per_frame: list[list[dict]] = [[] for _ in outputs]
     interrupted = False
-    report = None
+    reports: list[Any] = []
     if args.report_dir:
         from .report import SequenceReport
 
-        report = SequenceReport(args.report_dir, Path(args.garment).stem, len(frames),
-                                samples=args.report_frames, fps=args.fps)
-    sink = open_frame_sink(args.output, garment.faces, template=garment, fps=args.fps)
+        reports = [SequenceReport(Path(args.report_dir) / n if layered else args.report_dir, n,
+                                  len(frames), samples=args.report_frames, fps=args.fps)
+                   for n in names]
+    sinks = [open_frame_sink(o, m.faces, template=m, fps=args.fps)
+             for o, m in zip(outputs, meshes)]
     t_start = time.perf_counter()
-    prev = None
+    prev: list[Any] = [None] * len(outputs)
     try:
         with tqdm(total=len(frames), unit="frame", desc="dressing", file=sys.stderr,
                   disable=args.quiet) as bar:
             t0 = time.perf_counter()
-            for result in binding.dress_sequence(frames, **dress_opts):
+            for results in stream:
                 dress_ms = _ms(t0)
-                fig = quality.figures(result, mask, exact=args.exact)
-                bound = _bound_points(binding.anchors, result.body_vertices, rest.faces)
-                temporal = None if prev is None else temporal_p99_mm(
-                    prev[0], result.vertices, prev[1], bound, binding.unit_scale)
-                sink.append(result.vertices)
-                if report is not None:
-                    report.add(len(per_frame), quality.fit_maps(result), result.body_vertices,
-                               rest.faces, _table_figures(fig, dress_ms), temporal)
-                per_frame.append({"frame": len(per_frame), "timings_ms": {
-                    **result.timings_ms, "total": dress_ms}, "figures": fig,
-                    "temporal_p99_mm": temporal, "report": result.report})
-                prev = (result.vertices, bound)
+                rows = []
+                for i, result in enumerate(results):
+                    fig = quality.figures(result, mask, exact=args.exact)
+                    bound = _bound_points(anchors[i], result.body_vertices, rest.faces)
+                    temporal = None if prev[i] is None else temporal_p99_mm(
+                        prev[i][0], result.vertices, prev[i][1], bound, scale)
+                    if reports:
+                        reports[i].add(len(per_frame[i]), quality.fit_maps(result),
+                                       result.body_vertices, rest.faces,
+                                       _table_figures(fig, dress_ms), temporal)
+                    rows.append({"frame": len(per_frame[i]), "timings_ms": {
+                        **result.timings_ms, "total": dress_ms}, "figures": fig,
+                        "temporal_p99_mm": temporal, "report": result.report})
+                    prev[i] = (result.vertices, bound)
+                with _DeferredInterrupt():
+                    for sink, result, rows_i, row in zip(sinks, results, per_frame, rows):
+                        sink.append(result.vertices)
+                        rows_i.append(row)
                 bar.update(1)
                 t0 = time.perf_counter()
     except KeyboardInterrupt:
         interrupted = True
     except BaseException:
-        sink.abort()
-        if report is not None:
+        for sink in sinks:
+            sink.abort()
+        for report in reports:
             report.abort()
         raise
-    sink.close()
+    for sink in sinks:
+        sink.close()
     total_ms = _ms(t_start)
-    if report is not None:
-        html = report.close()
-        print(f"sequence report: {html}", file=sys.stderr)
+    for report in reports:
+        print(f"sequence report: {report.close()}", file=sys.stderr)
+    done = len(per_frame[0])
     if args.report:
-        _write_json(args.report, {
-            "garment": Path(args.garment).stem, "frames": args.frames,
-            "output": args.output, "fps": args.fps, "interrupted": interrupted,
-            "n_frames": len(per_frame), "timings_ms": {"bind": bind_ms, "total": total_ms},
-            "repair": binding.repair_report, "summary": _summary(per_frame),
-            "per_frame": per_frame})
-    rate = len(per_frame) / max(total_ms / 1000.0, 1e-9)
-    print(f"{'interrupted: ' if interrupted else ''}{len(per_frame)} of {len(frames)} frames "
-          f"written to {args.output} ({rate:.1f} frames/s)", file=sys.stderr)
+        entries = [{"garment": n, "output": o, "repair": r, "summary": _summary(pf),
+                    "per_frame": pf}
+                   for n, o, r, pf in zip(names, outputs, repairs, per_frame)]
+        data = {**entries[0], "frames": args.frames, "fps": args.fps,
+                "interrupted": interrupted, "n_frames": done,
+                "timings_ms": {"bind": bind_ms, "total": total_ms}}
+        if layered:
+            data.update(garment=names, output=outputs, layers=entries)
+            for k in ("repair", "summary", "per_frame"):
+                data.pop(k)
+        _write_json(args.report, data)
+    rate = done / max(total_ms / 1000.0, 1e-9)
+    print(f"{'interrupted: ' if interrupted else ''}{done} of {len(frames)} frames "
+          f"written to {', '.join(outputs)} ({rate:.1f} frames/s)", file=sys.stderr)
     return 130 if interrupted else 0
+
+
+def _sequence_stream(args: argparse.Namespace, meshes: list[Any], rest: Any, frames: Any,
+                     bind_opts: dict, dress_opts: dict) -> tuple[Any, list, list, float]:
+    """Bind and start the lazy per-frame dressing: (iterator of per-frame result lists,
+    one per output; the body anchors of each output for the temporal measure; each
+    output's repair report; metres per mesh unit)."""
+    if args.split_pieces or len(meshes) > 1:
+        from . import layers
+
+        layer_opts = {**bind_opts, "inner_yield": not args.no_inner_yield}
+        if args.split_pieces:
+            pieces = layers.bind_pieces(meshes[0], rest, order=None, **layer_opts)
+            bound = np.empty_like(meshes[0].vertices)
+            for idx, b in zip(pieces.piece_vertices, pieces.layers.bindings):
+                bound[idx] = b.bound_vertices
+            stream = ([r] for r in pieces.dress_sequence(frames, **dress_opts))
+            repairs = [[b.repair_report for b in pieces.layers.bindings]]
+            return (stream, [layers.body_anchors(bound, rest)], repairs,
+                    pieces.layers.bindings[0].unit_scale)
+        lb = layers.bind_layers(meshes, rest, **layer_opts)
+        anchors = [layers.body_anchors(b.bound_vertices, rest) for b in lb.bindings]
+        return (lb.dress_sequence(frames, **dress_opts), anchors,
+                [b.repair_report for b in lb.bindings], lb.bindings[0].unit_scale)
+    from .api import bind
+
+    binding = bind(meshes[0], rest, **bind_opts)
+    stream = ([r] for r in binding.dress_sequence(frames, **dress_opts))
+    return stream, [binding.anchors], [binding.repair_report], binding.unit_scale
 
 
 # ----------------------------------------------------------------------------- batch
@@ -700,14 +777,21 @@ def _parser() -> argparse.ArgumentParser:
     _unit_option(p)
     p.set_defaults(run=_cmd_report)
 
-    p = sub.add_parser("sequence", help="dress a garment onto a sequence of body frames",
+    p = sub.add_parser("sequence", help="dress garment(s) onto a sequence of body frames",
                        description="Dress frame after frame (warm-started); the output "
-                       "suffix picks the format: .npz, .pc2, .glb or a folder of OBJ.")
-    p.add_argument("--garment", required=True, metavar="G", help="garment at rest")
+                       "suffix picks the format: .npz, .pc2, .glb or a folder of OBJ. "
+                       "Several --garment are layers, inner first, one --output each.")
+    p.add_argument("--garment", action="append", required=True, metavar="G",
+                   help="garment at rest (repeat for layers, inner first)")
     p.add_argument("--body-rest", required=True, metavar="R", help="rest body mesh")
     p.add_argument("--frames", required=True, metavar="F",
                    help="body frames: .npz ('vertices'), .npy, .pc2 or a folder of OBJ/PLY")
-    p.add_argument("--output", required=True, metavar="OUT", help=".npz, .pc2, .glb or folder")
+    p.add_argument("--output", action="append", required=True, metavar="OUT",
+                   help=".npz, .pc2, .glb or folder (one per --garment)")
+    p.add_argument("--split-pieces", action="store_true",
+                   help="split one garment into its connected pieces, layered")
+    p.add_argument("--no-inner-yield", action="store_true",
+                   help="layers: keep inner layers as modelled at rest")
     p.add_argument("--report", metavar="REPORT.json", help="per-frame figures and summary")
     p.add_argument("--report-dir", metavar="DIR",
                    help="write the sequence's fit report: strain and curvature maps of every "

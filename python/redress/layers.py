@@ -16,13 +16,23 @@ the mesh's own vertex order.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from . import _core
-from .api import DRESS_RELAX_ITERATIONS, Binding, DressResult, MeshLike, _call, _points, as_mesh
+from .api import (
+    DRESS_RELAX_ITERATIONS,
+    Binding,
+    DressResult,
+    MeshLike,
+    SequencePlan,
+    _call,
+    _points,
+    as_mesh,
+)
 from .errors import InvalidOptionError, MeshMismatchError
 from .io.mesh import MeshData
 
@@ -137,39 +147,77 @@ class LayeredBinding:
         """How much the rest repair moved each layer (against the body and inner layers)."""
         return [b.repair_report for b in self.bindings]
 
-    def dress(self, body_posed: Any, **options: Any) -> list[DressResult]:
-        """Dress every layer, inner first; returns one :class:`DressResult` per layer, each
-        with ``report['layer']`` figures added (inside body, crossing inner layers)."""
+    def _posed(self, body_posed: Any) -> np.ndarray:
         body = _points(body_posed, "posed body")
         nb = len(self.body_rest.vertices)
         if len(body) != nb:
             raise MeshMismatchError(f"posed body has {len(body)} vertices but the rest body has {nb}")
+        return body
+
+    def _layer_options(self, k: int, options: dict[str, Any]) -> dict[str, Any]:
+        """The dress options of layer ``k`` (inner first) for the options ``options`` given."""
+        # No stretch cap in layers either (the core applies it only where nothing lies
+        # beneath): capping the inner layer alone moved it under the outer one, whose
+        # edges crossing it rose from 0.099% to 0.157% on average (shared pairs × 5
+        # poses, bench/layers.py).
+        opts = {"stretch_cap": 0.0, **options}
+        # No strain relaxation for a layer worn under another: the relaxed inner slides
+        # over the body (female pair × fight02: bunched 17% at the shoulders) under outer
+        # vertices bound to the body there, which end up to 20 mm behind it (shared
+        # pairs × 5 poses, mean outer edges through the inner: 0.099% unrelaxed, 0.55%
+        # inner relaxed). The outermost layer relaxes like a single garment: its stretch
+        # p99 mean 0.47 → 0.30 with edges through the inner 0.080% → 0.072% (with the
+        # core's closing layer edge pushes; settled at rest with the relaxation too,
+        # 0.30 and 0.10%; bench/layer_figures.py).
+        if k + 1 == len(self.bindings):
+            opts.setdefault("relax_iterations", DRESS_RELAX_ITERATIONS)
+        else:
+            opts["relax_iterations"] = 0
+        if k > 0:
+            opts["clearance"] = max(options.get("clearance", 0.002), self.layer_clearance)
+        return opts
+
+    def dress(self, body_posed: Any, **options: Any) -> list[DressResult]:
+        """Dress every layer, inner first; returns one :class:`DressResult` per layer, each
+        with ``report['layer']`` figures added (inside body, crossing inner layers)."""
+        body = self._posed(body_posed)
         results: list[DressResult] = []
         for k, b in enumerate(self.bindings):
-            # No stretch cap in layers either (the core applies it only where nothing lies
-            # beneath): capping the inner layer alone moved it under the outer one, whose
-            # edges crossing it rose from 0.099% to 0.157% on average (shared pairs × 5
-            # poses, bench/layers.py).
-            opts = {"stretch_cap": 0.0, **options}
-            # No strain relaxation for a layer worn under another: the relaxed inner slides
-            # over the body (female pair × fight02: bunched 17% at the shoulders) under outer
-            # vertices bound to the body there, which end up to 20 mm behind it (shared
-            # pairs × 5 poses, mean outer edges through the inner: 0.099% unrelaxed, 0.55%
-            # inner relaxed). The outermost layer relaxes like a single garment: its stretch
-            # p99 mean 0.47 → 0.30 with edges through the inner 0.080% → 0.072% (with the
-            # core's closing layer edge pushes; settled at rest with the relaxation too,
-            # 0.30 and 0.10%; bench/layer_figures.py).
-            outermost = k + 1 == len(self.bindings)
-            if outermost:
-                opts.setdefault("relax_iterations", DRESS_RELAX_ITERATIONS)
-            else:
-                opts["relax_iterations"] = 0
-            if k > 0:
-                opts["clearance"] = max(options.get("clearance", 0.002), self.layer_clearance)
-            r = b._dress(body, opts, None, layers=[x.vertices for x in results])
+            r = b._dress(body, self._layer_options(k, options), None,
+                         layers=[x.vertices for x in results])
             r.report["layer"] = self._layer_figures(k, r)
             results.append(r)
         return results
+
+    def dress_sequence(self, frames: Iterable[np.ndarray] | np.ndarray,
+                       **options: Any) -> Iterator[list[DressResult]]:
+        """Dress every layer frame after frame; yields one list of :class:`DressResult`
+        (inner first) per frame.
+
+        Each frame is dressed layer by layer as :meth:`dress` does, over the layers under
+        it in the same frame, and each layer is warm-started from its own previous frame
+        with the reduced budget of :meth:`redress.Binding.dress_sequence` (the same
+        ``sequence_*`` options; the inner layers stay unrelaxed). ``frames``: a ``(f, nb,
+        3)`` array or any iterable of ``(nb, 3)`` body positions; nothing is computed
+        before a frame is asked for and memory does not grow with the sequence.
+        """
+        plans = [SequencePlan(self._layer_options(k, options), b.options)
+                 for k, b in enumerate(self.bindings)]
+        prev: list[DressResult] | None = None
+        for f, frame in enumerate(frames):
+            body = self._posed(frame)
+            results: list[DressResult] = []
+            for k, (b, plan) in enumerate(zip(self.bindings, plans)):
+                under = [x.vertices for x in results]
+                if prev is None:
+                    r = b._dress(body, plan.first, None, layers=under)
+                else:
+                    r = b._dress(body, plan.later, plan.warm(prev[k]), layers=under)
+                r.report["layer"] = self._layer_figures(k, r)
+                r.report["frame"] = f
+                results.append(r)
+            prev = results
+            yield results
 
     @staticmethod
     def _layer_figures(k: int, r: DressResult) -> dict[str, Any]:
@@ -200,6 +248,24 @@ def bind_layers(garments: list[MeshLike], body_rest: MeshLike, *, layer_clearanc
     gs = [as_mesh(g, f"garment {k}") for k, g in enumerate(garments)]
     return LayeredBinding(gs, as_mesh(body_rest, "rest body"), options, layer_clearance,
                           inner_yield)
+
+
+def body_anchors(bound: np.ndarray, body_rest: MeshData) -> tuple[np.ndarray, np.ndarray]:
+    """The rest body point each garment vertex belongs to, for measures that follow the
+    body (the temporal measure of sequences): the closest point on ``body_rest`` to its
+    repaired rest position ``bound`` ``(n, 3)``, as (triangle ``(n,) int64``, barycentric
+    ``(n, 3)``). A layer's own distance map may refer to the layer beneath instead."""
+    _, tri, point = _call(_core.signed_distance, body_rest.vertices, body_rest.faces,
+                          np.ascontiguousarray(bound, dtype=np.float64))
+    a, b, c = (body_rest.vertices[body_rest.faces[tri, k]] for k in range(3))
+    v0, v1, v2 = b - a, c - a, point - a
+    d00, d01, d11 = (v0 * v0).sum(1), (v0 * v1).sum(1), (v1 * v1).sum(1)
+    d20, d21 = (v2 * v0).sum(1), (v2 * v1).sum(1)
+    den = d00 * d11 - d01 * d01
+    den = np.where(den != 0, den, 1.0)  # a degenerate triangle: its first corner
+    w1 = (d11 * d20 - d01 * d21) / den
+    w2 = (d00 * d21 - d01 * d20) / den
+    return np.asarray(tri, dtype=np.int64), np.stack([1.0 - w1 - w2, w1, w2], axis=1)
 
 
 def connected_pieces(faces: np.ndarray, n_vertices: int) -> np.ndarray:
@@ -256,7 +322,19 @@ class PiecesBinding:
     def dress(self, body_posed: Any, **options: Any) -> DressResult:
         """Dress all pieces as layers; one :class:`DressResult` in the mesh's vertex order
         (``report['layers']`` holds the per-piece figures)."""
-        results = self.layers.dress(body_posed, **options)
+        return self._merged(self.layers.dress(body_posed, **options))
+
+    def dress_sequence(self, frames: Iterable[np.ndarray] | np.ndarray,
+                       **options: Any) -> Iterator[DressResult]:
+        """:meth:`LayeredBinding.dress_sequence` over the pieces; one
+        :class:`DressResult` in the mesh's vertex order per frame."""
+        for f, results in enumerate(self.layers.dress_sequence(frames, **options)):
+            merged = self._merged(results)
+            merged.report["frame"] = f
+            yield merged
+
+    def _merged(self, results: list[DressResult]) -> DressResult:
+        """The pieces' results as one in the mesh's vertex order."""
         n = len(self.mesh.vertices)
         v = np.empty((n, 3))
         pinched = np.zeros(n, dtype=bool)

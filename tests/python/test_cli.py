@@ -157,6 +157,60 @@ def test_sequence_formats(tmp_path: Path, frames_npz: Path, suffix: str) -> None
     assert data["summary"]["frames"] == 3 and "inside" in data["summary"]
 
 
+def _tube_layers(tmp_path: Path) -> tuple[Path, Path, Path, Path]:
+    """A closed tube body, two open tubes over it (OBJ) and a bending sequence (npz)."""
+    from shapes import bend, tube
+
+    body_v, body_f = tube(0.05, 0.6, 60, 40)
+    paths = []
+    for name, (v, f) in (("body", (body_v, body_f)),
+                         ("inner", tube(0.056, 0.3, 24, 32, y0=0.15, closed=False)),
+                         ("outer", tube(0.062, 0.3, 20, 28, y0=0.15, closed=False))):
+        paths.append(tmp_path / f"{name}.obj")
+        write_mesh(paths[-1], v, faces=f)
+    frames = tmp_path / "bend.npz"
+    np.savez(frames, vertices=np.stack([body_v] + [bend(body_v, 0.6, a)
+                                                   for a in (np.pi / 8, np.pi / 4)]))
+    return (*paths, frames)
+
+
+def test_sequence_layers_write_one_output_per_garment(tmp_path: Path) -> None:
+    body, inner, outer, frames = _tube_layers(tmp_path)
+    out_in, out_out, rep = tmp_path / "in.pc2", tmp_path / "out.npz", tmp_path / "seq.json"
+    assert main(["sequence", "--garment", str(inner), "--garment", str(outer), "--body-rest",
+                 str(body), "--frames", str(frames), "--output", str(out_in), "--output",
+                 str(out_out), "--report", str(rep), "--quiet"]) == 0
+    assert read_pc2(out_in).shape == (3, len(read_mesh(inner).vertices), 3)
+    assert len(read_frames(out_out)) == 3
+    assert read_frames(out_out)[2].shape == (len(read_mesh(outer).vertices), 3)
+    data = json.loads(rep.read_text())
+    assert data["n_frames"] == 3 and [g["garment"] for g in data["layers"]] == ["inner", "outer"]
+    for layer in data["layers"]:
+        assert len(layer["per_frame"]) == 3 and layer["per_frame"][0]["temporal_p99_mm"] is None
+        assert all(f["temporal_p99_mm"] >= 0 for f in layer["per_frame"][1:])
+    assert all(f["report"]["layer"]["crossing_inner_edges"] == 0
+               for f in data["layers"][1]["per_frame"])
+
+
+def test_sequence_layers_stop_together_on_interrupt(tmp_path: Path, monkeypatch) -> None:
+    body, inner, outer, frames = _tube_layers(tmp_path)
+    _interrupt_figures_at(monkeypatch, 4)  # scoring the outer layer of frame 1
+    out_in, out_out = tmp_path / "in.npz", tmp_path / "out.npz"
+    assert main(["sequence", "--garment", str(inner), "--garment", str(outer), "--body-rest",
+                 str(body), "--frames", str(frames), "--output", str(out_in), "--output",
+                 str(out_out), "--quiet"]) == 130
+    assert len(read_frames(out_in)) == len(read_frames(out_out)) == 1
+
+
+def test_sequence_layers_need_one_output_each(tmp_path: Path, capsys) -> None:
+    body, inner, outer, frames = _tube_layers(tmp_path)
+    out = tmp_path / "in.npz"
+    assert main(["sequence", "--garment", str(inner), "--garment", str(outer), "--body-rest",
+                 str(body), "--frames", str(frames), "--output", str(out), "--quiet"]) != 0
+    assert "2 --garment but 1 --output" in _one_error_line(capsys)
+    assert not out.exists()
+
+
 def _interrupt_figures_at(monkeypatch, call: int) -> None:
     """Ctrl-C while scoring the ``call``-th frame (after it was dressed)."""
     from redress import quality

@@ -11,48 +11,11 @@ import pytest
 import redress
 from redress import _core
 from redress.layers import bind_layers, bind_pieces, connected_pieces
+from shapes import bend as _bend
+from shapes import tube as _tube
 
 SHARED = Path(os.environ.get("REDRESS_SHARED_ASSETS",
                              Path(__file__).resolve().parents[2] / ".." / "shared" / "assets"))
-
-
-def _tube(radius: float, length: float, rings: int, segs: int, y0: float = 0.0,
-          closed: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """A tube along +y, outward winding; capped (closed) or open."""
-    ys = np.linspace(y0, y0 + length, rings + 1)
-    ph = np.linspace(0, 2 * np.pi, segs, endpoint=False)
-    v = np.array([[radius * np.cos(p), y, -radius * np.sin(p)] for y in ys for p in ph])
-    f = []
-    for i in range(rings):
-        for j in range(segs):
-            a, b = i * segs + j, i * segs + (j + 1) % segs
-            c, d = a + segs, b + segs
-            f += [[a, b, d], [a, d, c]]
-    if closed:
-        c0, c1 = len(v), len(v) + 1
-        v = np.vstack([v, [0, y0, 0], [0, y0 + length, 0]])
-        top = rings * segs
-        for j in range(segs):
-            f += [[c0, (j + 1) % segs, j], [c1, top + j, top + (j + 1) % segs]]
-    f = np.array(f)
-    # Orient outward (positive signed volume for the closed tube; radial normals if open).
-    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    centre = v[f].mean(1)
-    radial = centre * np.array([1, 0, 1])
-    if (n * radial).sum() < 0:
-        f = f[:, [0, 2, 1]]
-    return v, f
-
-
-def _bend(v: np.ndarray, length: float, angle: float) -> np.ndarray:
-    """Bend the +y axis into an arc of `angle` radians (same topology)."""
-    r = length / angle
-    th = v[:, 1] / length * angle
-    out = np.empty_like(v)
-    out[:, 0] = r * (1 - np.cos(th)) + v[:, 0] * np.cos(th)
-    out[:, 1] = r * np.sin(th) - v[:, 0] * np.sin(th)
-    out[:, 2] = v[:, 2]
-    return out
 
 
 def _crossing(outer: np.ndarray, edges: np.ndarray, inner_v: np.ndarray, inner_f: np.ndarray) -> int:
@@ -240,3 +203,98 @@ def test_split_pieces_writes_the_mesh_order() -> None:
     r = pieces.dress(redress.read_mesh(base / "poses" / "fight01.obj"))
     assert r.vertices.shape == mesh.vertices.shape and np.isfinite(r.vertices).all()
     assert len(r.report["layers"]) == 2
+
+
+def _bending_frames(body_v: np.ndarray, frames: int = 8) -> np.ndarray:
+    """Rest, then the tube bent further frame by frame up to a right angle."""
+    return np.stack([body_v] + [_bend(body_v, 0.6, a)
+                                for a in np.linspace(np.pi / 14, np.pi / 2, frames - 1)])
+
+
+def test_layered_sequence_keeps_the_layers_apart_frame_after_frame() -> None:
+    # Regression for the layers issue: layered garments over an animation (each layer
+    # warm-started from its own previous frame, over the layers beneath in the same frame).
+    body_v, body_f = _tube(0.05, 0.6, 60, 40)
+    inner = _tube(0.056, 0.3, 24, 32, y0=0.15, closed=False)
+    outer = _tube(0.062, 0.3, 20, 28, y0=0.15, closed=False)
+    layers = bind_layers([inner, outer], (body_v, body_f))
+    frames = _bending_frames(body_v)
+    pulled: list[int] = []
+
+    def source():
+        for k, f in enumerate(frames):
+            pulled.append(k)
+            yield f
+
+    it = layers.dress_sequence(source())
+    assert pulled == []  # lazy: nothing is dressed before the first frame is asked for
+    cold_passes, warm_passes = [], []
+    for k, (r_in, r_out) in enumerate(it):
+        assert pulled[-1] == k and r_in.report["frame"] == k == r_out.report["frame"]
+        assert _crossing(r_out.vertices, r_out.binding.edges, r_in.vertices, inner[1]) == 0
+        for r in (r_in, r_out):
+            d, _, _ = _core.signed_distance(frames[k], body_f, r.vertices)
+            assert (d > 0).all()
+        if k == 0:
+            # Frame 0 is the rest pose: each layer stays at its repaired rest fit.
+            for r in (r_in, r_out):
+                assert np.abs(r.vertices - r.binding.bound_vertices).max() < 1e-3
+            cold_passes.append(r_out.report["adjust_passes"])
+        else:
+            warm_passes.append(r_out.report["adjust_passes"])
+            cold = layers.dress(frames[k])
+            cold_passes.append(cold[1].report["adjust_passes"])
+    assert len(warm_passes) == len(frames) - 1
+    assert max(warm_passes) < min(cold_passes[1:])  # warm frames get the reduced budget
+
+
+def test_layered_sequence_frame0_equals_a_cold_dress() -> None:
+    body_v, body_f = _tube(0.05, 0.6, 60, 40)
+    inner = _tube(0.056, 0.3, 24, 32, y0=0.15, closed=False)
+    outer = _tube(0.062, 0.3, 20, 28, y0=0.15, closed=False)
+    layers = bind_layers([inner, outer], (body_v, body_f))
+    posed = _bend(body_v, 0.6, np.pi / 3)
+    first = next(layers.dress_sequence(posed[None]))
+    cold = layers.dress(posed)
+    for a, b in zip(first, cold):
+        np.testing.assert_array_equal(a.vertices, b.vertices)
+
+
+def test_pieces_sequence_writes_the_mesh_order() -> None:
+    # Two concentric open tubes in one mesh: the pieces of one garment over a sequence.
+    body_v, body_f = _tube(0.05, 0.6, 60, 40)
+    inner = _tube(0.056, 0.3, 24, 32, y0=0.15, closed=False)
+    outer = _tube(0.062, 0.3, 20, 28, y0=0.15, closed=False)
+    # Outer piece first in the vertex order: the order must come from the geometry.
+    v = np.vstack([outer[0], inner[0]])
+    f = np.vstack([outer[1], inner[1] + len(outer[0])])
+    pieces = bind_pieces((v, f), (body_v, body_f))
+    assert pieces.order == [1, 0]
+    frames = _bending_frames(body_v, 4)
+    results = list(pieces.dress_sequence(frames))
+    assert [r.report["frame"] for r in results] == [0, 1, 2, 3]
+    n_out = len(outer[0])
+    for r in results:
+        assert r.vertices.shape == v.shape
+        assert _crossing(r.vertices[:n_out], _edges(outer[1]), r.vertices[n_out:], inner[1]) == 0
+    np.testing.assert_array_equal(results[0].vertices, pieces.dress(frames[0]).vertices)
+
+
+def _edges(faces: np.ndarray) -> np.ndarray:
+    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    return np.unique(e, axis=0)
+
+
+def test_body_anchors_reconstruct_the_closest_body_points() -> None:
+    from redress.io.mesh import MeshData
+    from redress.layers import body_anchors
+
+    body_v, body_f = _tube(0.05, 0.6, 30, 20)
+    rng = np.random.default_rng(3)
+    pts = rng.uniform([-0.08, 0.02, -0.08], [0.08, 0.58, 0.08], size=(200, 3))
+    tri, bary = body_anchors(pts, MeshData(body_v, body_f))
+    _, t_ref, c_ref = _core.signed_distance(body_v, body_f, pts)
+    np.testing.assert_array_equal(tri, t_ref)
+    np.testing.assert_allclose(np.einsum("nk,nkd->nd", bary, body_v[body_f[tri]]), c_ref,
+                               atol=1e-12)
+    assert (bary > -1e-9).all() and np.allclose(bary.sum(1), 1.0)
