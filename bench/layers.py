@@ -210,7 +210,8 @@ def run_sequences(body: str, sequences: tuple[str, ...] = SEQUENCES) -> list[dic
                     temporal[i].append(float(1e3 * np.percentile(np.linalg.norm(slip, axis=1),
                                                                  99)))
             if k == 0:
-                frame0 = [float(1e3 * np.abs(r.vertices - r.binding.bound_vertices).max())
+                frame0 = [float(1e3 * np.linalg.norm(r.vertices - r.binding.bound_vertices,
+                                                     axis=1).max())
                           for r in results]
             else:
                 warm_ms.append(sum(r.timings_ms["total"] for r in results))

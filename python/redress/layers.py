@@ -104,6 +104,11 @@ def _yielded(garment: MeshData, outer: list[tuple[MeshData, np.ndarray]], body: 
     return x / k, total
 
 
+#: Relaxation iterations of a layer worn under another in the warm frames of a sequence
+#: (see :meth:`LayeredBinding.dress_sequence`).
+INNER_SEQUENCE_RELAX_ITERATIONS = 15
+
+
 class LayeredBinding:
     """Garments bound inner → outer to one rest body. Make one with :func:`bind_layers`."""
 
@@ -197,12 +202,28 @@ class LayeredBinding:
         Each frame is dressed layer by layer as :meth:`dress` does, over the layers under
         it in the same frame, and each layer is warm-started from its own previous frame
         with the reduced budget of :meth:`redress.Binding.dress_sequence` (the same
-        ``sequence_*`` options; the inner layers stay unrelaxed). ``frames``: a ``(f, nb,
-        3)`` array or any iterable of ``(nb, 3)`` body positions; nothing is computed
-        before a frame is asked for and memory does not grow with the sequence.
+        ``sequence_*`` options); a layer under another, unrelaxed in a single dress, is
+        relaxed in the warm frames (:data:`INNER_SEQUENCE_RELAX_ITERATIONS`, no inertia,
+        unless ``sequence_relax_iterations`` / ``sequence_inertia`` say otherwise).
+        ``frames``: a ``(f, nb, 3)`` array or any iterable of ``(nb, 3)`` body positions;
+        nothing is computed before a frame is asked for and memory does not grow with the
+        sequence.
         """
         plans = [SequencePlan(self._layer_options(k, options), b.options)
                  for k, b in enumerate(self.bindings)]
+        for plan in plans[:-1]:
+            # A layer worn under another is dressed unrelaxed (see `_layer_options`), but a
+            # warm frame starts where the last one left it and relaxes without sliding far:
+            # measured on the shared pairs × (run01, fight01) transitions (bench/layers.py),
+            # unrelaxed inner layers slipped up to 5.6 mm a frame (outer 5.9 mm) with inner
+            # stretch p99 up to 0.227; relaxed (15 iterations, no inertia) 4.1 mm (outer
+            # 4.7 mm), 0.170, outer edges through the inner on average 0.073% → 0.023%
+            # (female × run01) and within 0.02% elsewhere, warm frames 2.3–2.5× faster
+            # than cold ones. With inertia 0.08 the female × fight01 outer slipped 5.8 mm.
+            if "sequence_relax_iterations" not in options:
+                plan.later["relax_iterations"] = INNER_SEQUENCE_RELAX_ITERATIONS
+            if "sequence_inertia" not in options:
+                plan.later["inertia"] = 0.0
         prev: list[DressResult] | None = None
         for f, frame in enumerate(frames):
             body = self._posed(frame)
