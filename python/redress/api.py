@@ -479,7 +479,12 @@ class Binding:
         now up to ~0.05 (the garment keeps to where the last frame put it). No round
         before the drape (it was 1): warm/cold 1.98–2.37× → 2.33–2.77× and the worst
         frame's temporal p99 4.42 → 3.26 mm (that round pushed vertices about frame by
-        frame), for a worst-frame stretch p99 0.002–0.015 higher. Yields one
+        frame), for a worst-frame stretch p99 0.002–0.015 higher. The other side of the
+        trade: ``sequence_inertia=0, sequence_relax_iterations=25`` brings the warm frames
+        closer to cold dresses (frames beyond the ``bench/SEQUENCE.md`` tolerance of a cold
+        dress on the 8 shared sequences: 91 → 34, warm/cold 2.06–2.53×) but lets the garment
+        slip further on hard motions (held-out transitions of ``bench/HELDOUT.md``: worst
+        frame 10.35 → 15.79 mm, mean of the per-sequence worst 8.12 → 9.73 mm). Yields one
         :class:`DressResult` per frame; memory does not grow with the length of the
         sequence.
         """

@@ -343,6 +343,10 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
     frames = read_frames(args.frames, n_vertices=len(rest.vertices))
     mask = _read_mask(args.self_contact, len(rest.vertices))
     bind_opts, dress_opts = _options(args)
+    for key in ("inertia", "relax_iterations", "drape_steps", "rounds", "adjust_passes"):
+        value = getattr(args, f"sequence_{key}", None)
+        if value is not None:
+            dress_opts[f"sequence_{key}"] = value
     t0 = time.perf_counter()
     stream, anchors, repairs, scale = _sequence_stream(args, meshes, rest, frames, bind_opts,
                                                        dress_opts)
@@ -792,6 +796,18 @@ def _parser() -> argparse.ArgumentParser:
                    help="split one garment into its connected pieces, layered")
     p.add_argument("--no-inner-yield", action="store_true",
                    help="layers: keep inner layers as modelled at rest")
+    g = p.add_argument_group("warm frames (after the first; see Binding.dress_sequence)")
+    g.add_argument("--sequence-inertia", type=float, metavar="X",
+                   help="pull of the relaxation toward the warm start, in [0, 1] (default 0.08; "
+                   "0 with --sequence-relax-iterations 25 gives stretch closer to a cold dress "
+                   "for more slip on hard motions)")
+    g.add_argument("--sequence-relax-iterations", type=int, metavar="N",
+                   help="relaxation iterations (default 15)")
+    g.add_argument("--sequence-drape-steps", type=int, metavar="N", help="drape steps (default 1)")
+    g.add_argument("--sequence-rounds", type=int, metavar="N",
+                   help="adjustment/recovery rounds before the drape (default 0)")
+    g.add_argument("--sequence-adjust-passes", type=int, metavar="N",
+                   help="position-adjustment passes per round (default 20)")
     p.add_argument("--report", metavar="REPORT.json", help="per-frame figures and summary")
     p.add_argument("--report-dir", metavar="DIR",
                    help="write the sequence's fit report: strain and curvature maps of every "

@@ -211,6 +211,23 @@ def test_sequence_layers_need_one_output_each(tmp_path: Path, capsys) -> None:
     assert not out.exists()
 
 
+def test_sequence_budget_options_reach_the_warm_frames(tmp_path: Path, frames_npz: Path,
+                                                      capsys) -> None:
+    rep = tmp_path / "seq.json"
+    args = [*_sequence_args(frames_npz, tmp_path / "g.npz", rep)]
+    assert main(args) == 0
+    default = json.loads(rep.read_text())["per_frame"]
+    assert main([*args, "--sequence-relax-iterations", "3", "--sequence-drape-steps", "0"]) == 0
+    given = json.loads(rep.read_text())["per_frame"]
+    assert [f["report"]["relax_iterations"] for f in default[1:]] == [15, 15]
+    assert [f["report"]["relax_iterations"] for f in given[1:]] == [3, 3]
+    assert all(f["report"]["drape_steps"] == 0 for f in given[1:])
+    out = tmp_path / "bad.npz"
+    capsys.readouterr()
+    assert main([*_sequence_args(frames_npz, out), "--sequence-inertia", "2"]) != 0
+    assert "inertia" in _one_error_line(capsys) and not out.exists()
+
+
 def _interrupt_figures_at(monkeypatch, call: int) -> None:
     """Ctrl-C while scoring the ``call``-th frame (after it was dressed)."""
     from redress import quality
