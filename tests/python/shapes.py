@@ -42,3 +42,11 @@ def bend(v: np.ndarray, length: float, angle: float) -> np.ndarray:
     out[:, 1] = r * np.sin(th) - v[:, 0] * np.sin(th)
     out[:, 2] = v[:, 2]
     return out
+
+
+def tube_layers() -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """A closed body tube (r = 5 cm, 0.6 m) and two open tubes over its middle, inner (r =
+    5.6 cm) and outer (r = 6.2 cm) of other tessellations: ``(body, inner, outer)``, each
+    ``(vertices, faces)``."""
+    return (tube(0.05, 0.6, 60, 40), tube(0.056, 0.3, 24, 32, y0=0.15, closed=False),
+            tube(0.062, 0.3, 20, 28, y0=0.15, closed=False))

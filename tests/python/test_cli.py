@@ -159,13 +159,12 @@ def test_sequence_formats(tmp_path: Path, frames_npz: Path, suffix: str) -> None
 
 def _tube_layers(tmp_path: Path) -> tuple[Path, Path, Path, Path]:
     """A closed tube body, two open tubes over it (OBJ) and a bending sequence (npz)."""
-    from shapes import bend, tube
+    from shapes import bend, tube_layers
 
-    body_v, body_f = tube(0.05, 0.6, 60, 40)
+    shapes = tube_layers()
+    body_v = shapes[0][0]
     paths = []
-    for name, (v, f) in (("body", (body_v, body_f)),
-                         ("inner", tube(0.056, 0.3, 24, 32, y0=0.15, closed=False)),
-                         ("outer", tube(0.062, 0.3, 20, 28, y0=0.15, closed=False))):
+    for name, (v, f) in zip(("body", "inner", "outer"), shapes):
         paths.append(tmp_path / f"{name}.obj")
         write_mesh(paths[-1], v, faces=f)
     frames = tmp_path / "bend.npz"

@@ -13,6 +13,7 @@ from redress import _core
 from redress.layers import bind_layers, bind_pieces, connected_pieces
 from shapes import bend as _bend
 from shapes import tube as _tube
+from shapes import tube_layers
 
 SHARED = Path(os.environ.get("REDRESS_SHARED_ASSETS",
                              Path(__file__).resolve().parents[2] / ".." / "shared" / "assets"))
@@ -24,9 +25,7 @@ def _crossing(outer: np.ndarray, edges: np.ndarray, inner_v: np.ndarray, inner_f
 
 
 def test_concentric_cylinders_on_a_bent_tube_do_not_cross() -> None:
-    body_v, body_f = _tube(0.05, 0.6, 60, 40)
-    inner = _tube(0.056, 0.3, 24, 32, y0=0.15, closed=False)
-    outer = _tube(0.062, 0.3, 20, 28, y0=0.15, closed=False)
+    (body_v, body_f), inner, outer = tube_layers()
     layers = bind_layers([inner, outer], (body_v, body_f))
     posed = _bend(body_v, 0.6, np.pi / 2)
     r_in, r_out = layers.dress(posed)
@@ -214,9 +213,7 @@ def _bending_frames(body_v: np.ndarray, frames: int = 8) -> np.ndarray:
 def test_layered_sequence_keeps_the_layers_apart_frame_after_frame() -> None:
     # Regression for the layers issue: layered garments over an animation (each layer
     # warm-started from its own previous frame, over the layers beneath in the same frame).
-    body_v, body_f = _tube(0.05, 0.6, 60, 40)
-    inner = _tube(0.056, 0.3, 24, 32, y0=0.15, closed=False)
-    outer = _tube(0.062, 0.3, 20, 28, y0=0.15, closed=False)
+    (body_v, body_f), inner, outer = tube_layers()
     layers = bind_layers([inner, outer], (body_v, body_f))
     frames = _bending_frames(body_v)
     pulled: list[int] = []
@@ -249,9 +246,7 @@ def test_layered_sequence_keeps_the_layers_apart_frame_after_frame() -> None:
 
 
 def test_layered_sequence_frame0_equals_a_cold_dress() -> None:
-    body_v, body_f = _tube(0.05, 0.6, 60, 40)
-    inner = _tube(0.056, 0.3, 24, 32, y0=0.15, closed=False)
-    outer = _tube(0.062, 0.3, 20, 28, y0=0.15, closed=False)
+    (body_v, body_f), inner, outer = tube_layers()
     layers = bind_layers([inner, outer], (body_v, body_f))
     posed = _bend(body_v, 0.6, np.pi / 3)
     first = next(layers.dress_sequence(posed[None]))
@@ -262,9 +257,7 @@ def test_layered_sequence_frame0_equals_a_cold_dress() -> None:
 
 def test_pieces_sequence_writes_the_mesh_order() -> None:
     # Two concentric open tubes in one mesh: the pieces of one garment over a sequence.
-    body_v, body_f = _tube(0.05, 0.6, 60, 40)
-    inner = _tube(0.056, 0.3, 24, 32, y0=0.15, closed=False)
-    outer = _tube(0.062, 0.3, 20, 28, y0=0.15, closed=False)
+    (body_v, body_f), inner, outer = tube_layers()
     # Outer piece first in the vertex order: the order must come from the geometry.
     v = np.vstack([outer[0], inner[0]])
     f = np.vstack([outer[1], inner[1] + len(outer[0])])
