@@ -191,6 +191,23 @@ def test_sequence_layers_write_one_output_per_garment(tmp_path: Path) -> None:
                for f in data["layers"][1]["per_frame"])
 
 
+def test_sequence_split_pieces_writes_one_output_in_the_mesh_order(tmp_path: Path) -> None:
+    body, inner, outer, frames = _tube_layers(tmp_path)
+    a, b = read_mesh(outer), read_mesh(inner)  # outer piece first: the order is found
+    both = tmp_path / "both.obj"
+    write_mesh(both, np.vstack([a.vertices, b.vertices]),
+               faces=np.vstack([a.faces, b.faces + len(a.vertices)]))
+    out, rep = tmp_path / "both.npz", tmp_path / "seq.json"
+    assert main(["sequence", "--garment", str(both), "--body-rest", str(body), "--frames",
+                 str(frames), "--output", str(out), "--split-pieces", "--report", str(rep),
+                 "--quiet"]) == 0
+    written = read_frames(out)
+    assert len(written) == 3 and written[0].shape == (len(a.vertices) + len(b.vertices), 3)
+    frame = json.loads(rep.read_text())["per_frame"][2]
+    assert frame["report"]["order"] == [1, 0]
+    assert frame["report"]["layers"][1]["crossing_inner_edges"] == 0
+
+
 def test_sequence_layers_stop_together_on_interrupt(tmp_path: Path, monkeypatch) -> None:
     body, inner, outer, frames = _tube_layers(tmp_path)
     _interrupt_figures_at(monkeypatch, 4)  # scoring the outer layer of frame 1
