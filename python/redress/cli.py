@@ -403,8 +403,11 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
     for sink in sinks:
         sink.close()
     total_ms = _ms(t_start)
-    for report in reports:
-        print(f"sequence report: {report.close()}", file=sys.stderr)
+    pages = [report.close() for report in reports]
+    if layered and pages:
+        pages = [_layer_index(Path(args.report_dir), names, pages)]
+    for page in pages:
+        print(f"sequence report: {page}", file=sys.stderr)
     done = len(per_frame[0])
     if args.report:
         entries = [{"garment": n, "output": o, "repair": r, "summary": _summary(pf),
@@ -422,6 +425,21 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
     print(f"{'interrupted: ' if interrupted else ''}{done} of {len(frames)} frames "
           f"written to {', '.join(outputs)} ({rate:.1f} frames/s)", file=sys.stderr)
     return 130 if interrupted else 0
+
+
+def _layer_index(folder: Path, names: list[str], pages: list[Path]) -> Path:
+    """``folder/index.html`` linking each layer's sequence report (inner first)."""
+    import html
+
+    from .report._files import write_bytes_atomic
+
+    items = "".join(
+        f'<li><a href="{html.escape(p.relative_to(folder).as_posix())}">{html.escape(n)}</a></li>'
+        for n, p in zip(names, pages))
+    text = ("<!doctype html><meta charset='utf-8'><title>redress layered sequence</title>"
+            "<h1>redress layered sequence</h1><p>One report per layer, inner first:</p>"
+            f"<ol>{items}</ol>")
+    return write_bytes_atomic(folder / "index.html", text.encode())
 
 
 def _sequence_stream(args: argparse.Namespace, meshes: list[Any], rest: Any, frames: Any,

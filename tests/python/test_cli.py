@@ -208,6 +208,20 @@ def test_sequence_split_pieces_writes_one_output_in_the_mesh_order(tmp_path: Pat
     assert frame["report"]["layers"][1]["crossing_inner_edges"] == 0
 
 
+def test_sequence_layers_report_dir_has_one_report_per_layer(tmp_path: Path) -> None:
+    body, inner, outer, frames = _tube_layers(tmp_path)
+    rdir = tmp_path / "rep"
+    assert main(["sequence", "--garment", str(inner), "--garment", str(outer), "--body-rest",
+                 str(body), "--frames", str(frames), "--output", str(tmp_path / "a.npz"),
+                 "--output", str(tmp_path / "b.npz"), "--report-dir", str(rdir),
+                 "--report-frames", "2", "--quiet"]) == 0
+    for name in ("inner", "outer"):
+        assert (rdir / name / "report.html").is_file()
+        assert len(list((rdir / name / "maps").glob("frame_*.npz"))) == 3
+    index = (rdir / "index.html").read_text()
+    assert 'href="inner/report.html"' in index and 'href="outer/report.html"' in index
+
+
 def test_sequence_layers_stop_together_on_interrupt(tmp_path: Path, monkeypatch) -> None:
     body, inner, outer, frames = _tube_layers(tmp_path)
     _interrupt_figures_at(monkeypatch, 4)  # scoring the outer layer of frame 1
