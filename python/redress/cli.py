@@ -359,9 +359,11 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
     if args.report_dir:
         from .report import SequenceReport
 
-        reports = [SequenceReport(Path(args.report_dir) / n if layered else args.report_dir, n,
+        # Layers of the same file name get their position in front: one folder each.
+        folders = [f"{k}_{n}" if names.count(n) > 1 else n for k, n in enumerate(names)]
+        reports = [SequenceReport(Path(args.report_dir) / d if layered else args.report_dir, n,
                                   len(frames), samples=args.report_frames, fps=args.fps)
-                   for n in names]
+                   for d, n in zip(folders, names)]
     sinks = [open_frame_sink(o, m.faces, template=m, fps=args.fps)
              for o, m in zip(outputs, meshes)]
     t_start = time.perf_counter()
