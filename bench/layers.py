@@ -187,7 +187,11 @@ def run_sequences(body: str, sequences: tuple[str, ...] = SEQUENCES) -> list[dic
 
     root = ROOT / body
     rest = load(root / "body" / "rest.obj")
-    layered = bind_layers([load(root / "garments" / f"{g}.obj") for g in PAIRS[body]], rest)
+    garments = [load(root / "garments" / f"{g}.obj") for g in PAIRS[body]]
+    layered = bind_layers(garments, rest)
+    # The cold dresses get their own binding: a dress keeps closest-triangle hints in its
+    # binding, which would otherwise pass from the cold dress to the next warm frame.
+    cold_layered = bind_layers(garments, rest)
     anchors = [body_anchors(b.bound_vertices, MeshData(*rest)) for b in layered.bindings]
     out = []
     for seq in sequences:
@@ -215,7 +219,7 @@ def run_sequences(body: str, sequences: tuple[str, ...] = SEQUENCES) -> list[dic
                           for r in results]
             else:
                 warm_ms.append(sum(r.timings_ms["total"] for r in results))
-                cold = layered.dress(frames[k])
+                cold = cold_layered.dress(frames[k])
                 cold_ms.append(sum(r.timings_ms["total"] for r in cold))
             prev = [(r.vertices, pt) for r, pt in zip(results, points)]
         row = {"body": body, "sequence": seq, "garments": list(PAIRS[body]),
