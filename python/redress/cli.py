@@ -380,10 +380,6 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
                     bound = _bound_points(anchors[i], result.body_vertices, rest.faces)
                     temporal = None if prev[i] is None else temporal_p99_mm(
                         prev[i][0], result.vertices, prev[i][1], bound, scale)
-                    if reports:
-                        reports[i].add(len(per_frame[i]), quality.fit_maps(result),
-                                       result.body_vertices, rest.faces,
-                                       _table_figures(fig, dress_ms), temporal)
                     rows.append({"frame": len(per_frame[i]), "timings_ms": {
                         **result.timings_ms, "total": dress_ms}, "figures": fig,
                         "temporal_p99_mm": temporal, "report": result.report})
@@ -392,6 +388,11 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
                     for sink, result, rows_i, row in zip(sinks, results, per_frame, rows):
                         sink.append(result.vertices)
                         rows_i.append(row)
+                # After the outputs: a report never holds a frame its output lacks.
+                for report, result, row in zip(reports, results, rows):
+                    report.add(row["frame"], quality.fit_maps(result), result.body_vertices,
+                               rest.faces, _table_figures(row["figures"], dress_ms),
+                               row["temporal_p99_mm"])
                 bar.update(1)
                 t0 = time.perf_counter()
     except KeyboardInterrupt:
