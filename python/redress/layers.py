@@ -276,17 +276,13 @@ def body_anchors(bound: np.ndarray, body_rest: MeshData) -> tuple[np.ndarray, np
     body (the temporal measure of sequences): the closest point on ``body_rest`` to its
     repaired rest position ``bound`` ``(n, 3)``, as (triangle ``(n,) int64``, barycentric
     ``(n, 3)``). A layer's own distance map may refer to the layer beneath instead."""
-    _, tri, point = _call(_core.signed_distance, body_rest.vertices, body_rest.faces,
-                          np.ascontiguousarray(bound, dtype=np.float64))
-    a, b, c = (body_rest.vertices[body_rest.faces[tri, k]] for k in range(3))
-    v0, v1, v2 = b - a, c - a, point - a
-    d00, d01, d11 = (v0 * v0).sum(1), (v0 * v1).sum(1), (v1 * v1).sum(1)
-    d20, d21 = (v2 * v0).sum(1), (v2 * v1).sum(1)
-    den = d00 * d11 - d01 * d01
-    den = np.where(den != 0, den, 1.0)  # a degenerate triangle: its first corner
-    w1 = (d11 * d20 - d01 * d21) / den
-    w2 = (d00 * d21 - d01 * d20) / den
-    return np.asarray(tri, dtype=np.int64), np.stack([1.0 - w1 - w2, w1, w2], axis=1)
+    from .reference.closest import closest_point_on_triangles
+
+    p = np.ascontiguousarray(bound, dtype=np.float64)
+    _, tri, _ = _call(_core.signed_distance, body_rest.vertices, body_rest.faces, p)
+    corners = body_rest.vertices[body_rest.faces[tri]]
+    _, bary = closest_point_on_triangles(p, corners[:, 0], corners[:, 1], corners[:, 2])
+    return np.asarray(tri, dtype=np.int64), bary
 
 
 def connected_pieces(faces: np.ndarray, n_vertices: int) -> np.ndarray:
