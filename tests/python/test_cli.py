@@ -74,10 +74,14 @@ def _bad_garment(tmp_path: Path, kind: str) -> Path:
     elif kind == "past":
         lines.append("f 1 2 999999")
         p.write_text("\n".join(lines) + "\n")
+    elif kind == "centimetres":  # the garment in cm, the bodies in m
+        g = read_mesh(GARMENT)
+        write_mesh(p, 100.0 * g.vertices, template=g)
     return p
 
 
-@pytest.mark.parametrize("kind", ["missing", "garbage", "nan", "empty", "past", "mismatch"])
+@pytest.mark.parametrize("kind", ["missing", "garbage", "nan", "empty", "past", "mismatch",
+                                  "centimetres"])
 def test_bad_input_one_line_no_output(tmp_path: Path, capsys, kind: str) -> None:
     out = tmp_path / "out" / "dressed.obj"
     garment, posed = GARMENT, RUN
@@ -95,6 +99,8 @@ def test_bad_input_one_line_no_output(tmp_path: Path, capsys, kind: str) -> None
     line = _one_error_line(capsys)
     if kind == "mismatch":
         assert "vertices" in line
+    if kind == "centimetres":
+        assert "size of the rest body" in line
     assert not out.exists() and not (tmp_path / "r.json").exists()
     assert not out.parent.exists() or not any(out.parent.iterdir())
 

@@ -176,6 +176,7 @@ impl Binding {
             crate::mesh::validate_positions(s, "start positions")?;
         }
         let body = Surface::new(body);
+        check_fitted(&garment, &body)?;
         let layers: Vec<Surface> = layers.into_iter().map(Surface::new).collect();
         let stacked = (!layers.is_empty()).then(|| Surface::new(stack(&body, &layers)));
         let col = Colliders::new(&body, &layers);
@@ -348,6 +349,55 @@ fn check_options(o: &BindOptions) -> Result<()> {
                 "{name} must be at most {most}, got {n}"
             )));
         }
+    }
+    Ok(())
+}
+
+/// Garments at most this many times the rest body's size (bounding-box diagonals) and at
+/// least [`SIZE_RANGE`]`.0` times it: a glove or a hat is a tenth of the body, a garment
+/// given in centimetres on a body in metres a hundred times it, one in metres on a body in
+/// centimetres a hundredth. Vertices no triangle uses are left out (strays in a file).
+const SIZE_RANGE: (f64, f64) = (0.015, 3.0);
+/// Most median distance of the garment's vertices from the rest body, as a share of the
+/// body's bounding-box diagonal (a long coat's median is under 5%): beyond it the garment
+/// is not fitted on this body (another frame or unit) and its distance map would be noise.
+const MAX_MEDIAN_DISTANCE: f64 = 0.25;
+
+/// Refuse a garment that is not worn on `body` at rest: of another size (another unit) or
+/// away from it (another frame); see [`SIZE_RANGE`] and [`MAX_MEDIAN_DISTANCE`].
+fn check_fitted(garment: &TriMesh, body: &Surface) -> Result<()> {
+    let diagonal = |m: &TriMesh| {
+        let (lo, hi) = m.faces.iter().flatten().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), &v| {
+                let q = m.positions[v as usize];
+                (lo.min(q), hi.max(q))
+            },
+        );
+        (hi - lo).length()
+    };
+    let (dg, db) = (diagonal(garment), diagonal(&body.mesh));
+    let ratio = dg / db;
+    if !(SIZE_RANGE.0..=SIZE_RANGE.1).contains(&ratio) {
+        return Err(Error::Mismatch(format!(
+            "the garment is {ratio:.3}× the size of the rest body (bounding-box diagonals \
+             {dg:.3} m and {db:.3} m): not fitted on this body (meshes in different units?)"
+        )));
+    }
+    let mut d: Vec<f64> = garment
+        .positions
+        .par_iter()
+        .map(|&p| body.bvh.closest_point(&body.mesh, p, None).sq_dist.sqrt())
+        .collect();
+    let mid = d.len() / 2;
+    let (_, median, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
+    if *median > MAX_MEDIAN_DISTANCE * db {
+        return Err(Error::Mismatch(format!(
+            "the garment's vertices lie a median {:.3} m from the rest body, {:.0}% of the \
+             body's size: not fitted on this body (another position or frame?)",
+            *median,
+            100.0 * *median / db
+        )));
     }
     Ok(())
 }
