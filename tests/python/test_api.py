@@ -216,8 +216,6 @@ def test_bad_input_raises_typed_errors(tmp_path, bindings) -> None:
     # A garment not worn on this body: in another unit, or somewhere else (issue: foundation).
     with pytest.raises(redress.MeshMismatchError, match=r"73\.\d+× the size of the rest body"):
         redress.bind((100.0 * g.vertices, g.faces), body)
-    with pytest.raises(redress.MeshMismatchError, match=r"0\.007× the size"):
-        redress.bind((0.01 * g.vertices, g.faces), body)
     with pytest.raises(redress.MeshMismatchError, match="median"):
         redress.bind((g.vertices + [1.5, 0.0, 0.0], g.faces), body)
     # A body with holes still binds, with a warning that names the open edges.

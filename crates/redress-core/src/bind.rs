@@ -353,19 +353,23 @@ fn check_options(o: &BindOptions) -> Result<()> {
     Ok(())
 }
 
-/// Garments at most this many times the rest body's size (bounding-box diagonals) and at
-/// least [`SIZE_RANGE`]`.0` times it: a glove or a hat is a tenth of the body, a garment
-/// given in centimetres on a body in metres a hundred times it, one in metres on a body in
-/// centimetres a hundredth. Vertices no triangle uses are left out (strays in a file).
-const SIZE_RANGE: (f64, f64) = (0.015, 3.0);
+/// Garments at most this many times the rest body's size (bounding-box diagonals): a
+/// garment given in centimetres on a body in metres is a hundred times it. There is no
+/// lower bound: a button or a label may be its own piece of a mesh (`--split-pieces`).
+/// Vertices no triangle uses are left out (strays in a file).
+const MAX_SIZE: f64 = 3.0;
 /// Most median distance of the garment's vertices from the rest body, as a share of the
-/// body's bounding-box diagonal (a long coat's median is under 5%): beyond it the garment
-/// is not fitted on this body (another frame or unit) and its distance map would be noise.
+/// body's bounding-box diagonal: beyond it the garment is not fitted on this body (another
+/// frame or unit) and its distance map would be noise. The shared MakeHuman garments'
+/// medians are 0.2–0.6% of it (4–12 mm), their sizes 0.74–0.86 times the body's.
 const MAX_MEDIAN_DISTANCE: f64 = 0.25;
 
 /// Refuse a garment that is not worn on `body` at rest: of another size (another unit) or
-/// away from it (another frame); see [`SIZE_RANGE`] and [`MAX_MEDIAN_DISTANCE`].
+/// away from it (another frame); see [`MAX_SIZE`] and [`MAX_MEDIAN_DISTANCE`].
 fn check_fitted(garment: &TriMesh, body: &Surface) -> Result<()> {
+    if garment.faces.is_empty() || body.mesh.faces.is_empty() {
+        return Ok(()); // refused by the mesh checks
+    }
     let diagonal = |m: &TriMesh| {
         let (lo, hi) = m.faces.iter().flatten().fold(
             (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
@@ -378,7 +382,7 @@ fn check_fitted(garment: &TriMesh, body: &Surface) -> Result<()> {
     };
     let (dg, db) = (diagonal(garment), diagonal(&body.mesh));
     let ratio = dg / db;
-    if !(SIZE_RANGE.0..=SIZE_RANGE.1).contains(&ratio) {
+    if ratio > MAX_SIZE || ratio.is_nan() {
         return Err(Error::Mismatch(format!(
             "the garment is {ratio:.3}× the size of the rest body (bounding-box diagonals \
              {dg:.3} m and {db:.3} m): not fitted on this body (meshes in different units?)"
