@@ -86,6 +86,12 @@ DRESS_RELAX_ITERATIONS = 25
 #: Metres per unit of the length units :func:`bind` understands by name.
 UNITS = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048}
 
+#: Stretch p99 of the repaired rest garment against the garment as given beyond which
+#: :func:`bind` warns. Measured: the shared MakeHuman garments 0.013–0.037 alone, 0.052–0.139
+#: as layers (``bench/LAYERS.md``); the bundled sportsuit shrunk to 0.9 of its size about its
+#: centre, 0.54.
+REPAIR_STRETCH_WARNING = 0.25
+
 #: Rest bodies shorter or taller than this (metres) get a warning that the unit looks wrong.
 PLAUSIBLE_HEIGHT_M = (0.3, 3.0)
 
@@ -306,6 +312,23 @@ class Binding:
             _core.Binding, garment.vertices * k, garment.faces, body_rest.vertices * k,
             body_rest.faces, core_options, core_layers, core_start,
         )
+        self._warn_if_repair_stretched()
+
+    def _warn_if_repair_stretched(self) -> None:
+        """Warn when the rest repair had to stretch the garment far to get it outside the
+        rest body (:data:`REPAIR_STRETCH_WARNING`): every pose inherits that stretch."""
+        e, rest, bound = self.edges, self.rest_vertices, self.bound_vertices
+        if len(e) == 0:
+            return
+        l0 = np.linalg.norm(rest[e[:, 0]] - rest[e[:, 1]], axis=1)
+        l1 = np.linalg.norm(bound[e[:, 0]] - bound[e[:, 1]], axis=1)
+        p99 = float(np.percentile(np.maximum(l1 / np.maximum(l0, 1e-300) - 1.0, 0.0), 99))
+        if p99 > REPAIR_STRETCH_WARNING:
+            warnings.warn(
+                f"the rest repair stretched the garment by {100 * p99:.0f}% (stretch p99) to "
+                "get it outside the rest body: it looks made for a smaller body, and every "
+                "pose inherits that stretch", stacklevel=4,
+            )
 
     @property
     def faces(self) -> np.ndarray:

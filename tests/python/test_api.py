@@ -7,6 +7,7 @@ number, crossings by segment–triangle tests (``redress.quality.figures``).
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -325,3 +326,16 @@ def test_loop_counts_beyond_reason_are_refused(option: str) -> None:
     binding = redress.bind(female / "female_sportsuit01.obj", female / "rest.obj")
     with pytest.raises(InvalidOptionError, match=f"{option} must be at most"):
         binding.dress(female / "run01.obj", **{option: 10**9})
+
+
+def test_a_garment_too_small_for_the_body_warns() -> None:
+    # The rest repair has to stretch a garment made for a smaller body; every pose would
+    # inherit that stretch, so bind says so (the bundled garments fit and stay quiet).
+    body = DATA / "female" / "rest.obj"
+    g = redress.read_mesh(DATA / "female" / "female_sportsuit01.obj")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        redress.bind(g, body)
+    c = g.vertices.mean(axis=0)
+    with pytest.warns(UserWarning, match=r"rest repair stretched the garment by \d+%"):
+        redress.bind(((g.vertices - c) * 0.9 + c, g.faces), body)
