@@ -326,8 +326,9 @@ class Binding:
         if p99 > REPAIR_STRETCH_WARNING:
             warnings.warn(
                 f"the rest repair stretched the garment by {100 * p99:.0f}% (stretch p99) to "
-                "get it outside the rest body: it looks made for a smaller body, and every "
-                "pose inherits that stretch", stacklevel=4,
+                "get it outside the rest body and any layer under it: it looks made for a "
+                "smaller body (or a slimmer layer beneath), and every pose inherits that "
+                "stretch", stacklevel=4,
             )
 
     @property
