@@ -316,7 +316,11 @@ class Binding:
 
     def _warn_if_repair_stretched(self) -> None:
         """Warn when the rest repair had to stretch the garment far to get it outside the
-        rest body (:data:`REPAIR_STRETCH_WARNING`): every pose inherits that stretch."""
+        rest body (:data:`REPAIR_STRETCH_WARNING`): every pose inherits that stretch.
+
+        The stretch of :func:`redress.report.strain.edge_stretch`, written out here so that
+        binding does not import the report package (and matplotlib with it).
+        """
         e, rest, bound = self.edges, self.rest_vertices, self.bound_vertices
         if len(e) == 0:
             return
