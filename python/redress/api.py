@@ -19,6 +19,7 @@ import numpy as np
 from . import _core
 from .errors import InvalidMeshError, InvalidOptionError, MeshMismatchError, from_core
 from .io.mesh import MeshData, read_mesh
+from .weld import Weld
 
 __all__ = [
     "MeshLike", "Binding", "DressResult", "UNITS", "bind", "dress", "as_mesh", "unit_scale",
@@ -209,6 +210,16 @@ class DressResult:
         return fit_maps(self)
 
 
+def _reduced(weld: Weld | None, per_vertex: np.ndarray) -> np.ndarray:
+    """``per_vertex (n, ...)`` at the merged vertices of ``weld`` (as is without one)."""
+    return np.asarray(per_vertex) if weld is None else weld.reduce(per_vertex)
+
+
+def _expanded(weld: Weld | None, per_merged: np.ndarray) -> np.ndarray:
+    """Values at the merged vertices of ``weld`` spread to every copy (as is without one)."""
+    return np.asarray(per_merged) if weld is None else weld.expand(per_merged)
+
+
 def _open_edge_count(faces: np.ndarray) -> int:
     """Edges of ``faces (m, 3)`` used by exactly one triangle (0 for a closed mesh)."""
     f = np.asarray(faces, dtype=np.int64)
@@ -298,7 +309,13 @@ class Binding:
             )
         k = self.unit_scale
         core_options = {key: v for key, v in options.items() if key != "unit"}
-        core_layers = None if layers is None else [(v * k, f) for v, f in layers]
+        # Coincident vertices (STL corners, glTF seams) are dressed as one: see redress.weld.
+        self._weld = Weld.of(garment.vertices, garment.faces)
+        self._layer_welds = [Weld.of(v, f) for v, f in (layers or [])]
+        core_layers = None if layers is None else [
+            (_reduced(w, np.asarray(v)) * k, f if w is None else w.faces)
+            for (v, f), w in zip(layers, self._layer_welds)
+        ]
         core_start = None
         if start is not None:
             core_start = np.asarray(start, dtype=np.float64)
@@ -307,10 +324,11 @@ class Binding:
                     f"start positions have shape {core_start.shape}, the garment "
                     f"{garment.vertices.shape}"
                 )
-            core_start = np.ascontiguousarray(core_start * k)
+            core_start = np.ascontiguousarray(_reduced(self._weld, core_start) * k)
         self._core = _call(
-            _core.Binding, garment.vertices * k, garment.faces, body_rest.vertices * k,
-            body_rest.faces, core_options, core_layers, core_start,
+            _core.Binding, _reduced(self._weld, garment.vertices) * k,
+            garment.faces if self._weld is None else self._weld.faces,
+            body_rest.vertices * k, body_rest.faces, core_options, core_layers, core_start,
         )
         self._warn_if_repair_stretched()
 
@@ -348,12 +366,22 @@ class Binding:
     @property
     def bound_vertices(self) -> np.ndarray:
         """The garment after the rest repair ``(n, 3)``, in the meshes' unit."""
-        return self._core.bound_vertices / self.unit_scale
+        return _expanded(self._weld, self._core.bound_vertices) / self.unit_scale
 
     @property
     def edges(self) -> np.ndarray:
-        """Unique garment edges ``(e, 2) int64``."""
-        return self._core.edges
+        """Unique garment edges ``(e, 2) int64``; where vertices coincide (see
+        :attr:`connected_faces`) each edge is given once, between first copies."""
+        e = self._core.edges
+        return e if self._weld is None else self._weld.first[e]
+
+    @property
+    def connected_faces(self) -> np.ndarray:
+        """The triangles ``(m, 3)`` with each vertex replaced by the first vertex at its
+        position: :attr:`faces` with its seams closed (an STL's or glTF's split corners
+        joined), the topology the garment is dressed with; :attr:`faces` itself when no
+        two vertices coincide."""
+        return self.faces if self._weld is None else self._weld.connected_faces()
 
     @property
     def repair_report(self) -> dict[str, Any]:
@@ -364,7 +392,7 @@ class Binding:
     def anchors(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The distance map: body triangle ``(n,)``, barycentric ``(n, 3)``, local offset
         ``(n, 3)`` (tangent, bitangent, normal; metres, whatever the meshes' unit)."""
-        return self._core.anchors
+        return tuple(_expanded(self._weld, a) for a in self._core.anchors)
 
     def _body(self, body_posed: Any) -> np.ndarray:
         v = _points(body_posed, "posed body")
@@ -462,20 +490,25 @@ class Binding:
     def _result(self, body: np.ndarray, out: dict[str, Any]) -> DressResult:
         """A result in the meshes' unit from the core's output (metres)."""
         k = 1.0 / self.unit_scale
+        w = self._weld
         return DressResult(
-            vertices=out["vertices"] * k, faces=self.faces, pinched=out["pinched"],
+            vertices=_expanded(w, out["vertices"]) * k, faces=self.faces,
+            pinched=_expanded(w, out["pinched"]),
             timings_ms=dict(out["timings_ms"]), report=dict(out["report"]),
-            body_vertices=body, conformed=out["conformed"] * k,
-            velocities=out["velocities"] * k, binding=self,
+            body_vertices=body, conformed=_expanded(w, out["conformed"]) * k,
+            velocities=_expanded(w, out["velocities"]) * k, binding=self,
         )
 
     def _dress(self, body: np.ndarray, options: dict[str, Any], warm,
                layers: list[np.ndarray] | None = None) -> DressResult:
         options = self._with_binding_defaults(options)
         k = self.unit_scale
-        if k != 1.0:
-            warm = None if warm is None else tuple(np.asarray(a) * k for a in warm)
-            layers = None if layers is None else [np.asarray(v) * k for v in layers]
+        if warm is not None:
+            warm = tuple(_reduced(self._weld, np.asarray(a)) * k for a in warm)
+        if layers is not None:
+            # (a count unlike the binding's is left for the core to name)
+            welds = self._layer_welds if len(layers) == len(self._layer_welds) else [None] * len(layers)
+            layers = [_reduced(w, np.asarray(v)) * k for v, w in zip(layers, welds)]
         return self._result(body, _call(self._core.dress, body * k, options, warm, layers))
 
     def dress_sequence(
@@ -597,11 +630,17 @@ def drape(
     """
     b = result.binding
     opts = {"drape_steps": steps, **options}
+    w = b._weld
+
+    def merged(a: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(_reduced(w, a))
+
     x, v, rep = _call(
-        _core.drape, b.rest_vertices, b.faces, np.ascontiguousarray(result.vertices),
-        np.ascontiguousarray(result.velocities), result.body_vertices, b.body_rest.faces,
-        np.ascontiguousarray(result.pinched), opts,
+        _core.drape, merged(b.rest_vertices), b.faces if w is None else w.faces,
+        merged(result.vertices), merged(result.velocities), result.body_vertices,
+        b.body_rest.faces, merged(result.pinched), opts,
     )
+    x, v = _expanded(w, x), _expanded(w, v)
     report = dict(result.report)
     report.update({f"drape_{k}": val for k, val in rep.items()})
     return DressResult(

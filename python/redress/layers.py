@@ -35,6 +35,7 @@ from .api import (
 )
 from .errors import InvalidOptionError, MeshMismatchError
 from .io.mesh import MeshData
+from .weld import Weld
 
 __all__ = ["LayeredBinding", "PiecesBinding", "bind_layers", "bind_pieces", "connected_pieces"]
 
@@ -315,7 +316,10 @@ class PiecesBinding:
     def __init__(self, mesh: MeshData, body_rest: MeshData, order: list[int] | None,
                  options: dict[str, Any], layer_clearance: float, inner_yield: bool = True):
         self.mesh = mesh
-        labels = connected_pieces(mesh.faces, len(mesh.vertices))
+        # Pieces are connected through coincident vertices too (a seam split by the file).
+        weld = Weld.of(mesh.vertices, mesh.faces)
+        labels = (connected_pieces(mesh.faces, len(mesh.vertices)) if weld is None else
+                  connected_pieces(weld.faces, len(weld.first))[weld.inverse])
         n_pieces = int(labels.max()) + 1
         d, _, _ = _call(_core.signed_distance, body_rest.vertices, body_rest.faces, mesh.vertices)
         from .api import unit_scale
@@ -389,7 +393,10 @@ class _WholeMesh:
         self.unit_scale = layers.bindings[0].unit_scale
         from .report.strain import edges
 
-        self.edges = edges(mesh.faces)
+        weld = Weld.of(mesh.vertices, mesh.faces)
+        #: As :attr:`redress.Binding.connected_faces`.
+        self.connected_faces = mesh.faces if weld is None else weld.connected_faces()
+        self.edges = edges(self.connected_faces)
 
 
 def _overlap_depth(mesh: MeshData, labels: np.ndarray, n_pieces: int, body_distance: np.ndarray,

@@ -65,8 +65,8 @@ def fit_maps(result: DressResult) -> FitMaps:
     b = result.binding
     sd, _, _ = signed_distance(result.body_vertices, b.body_rest.faces, result.vertices)
     sd = sd * b.unit_scale  # metres, whatever the meshes' unit
-    maps = _fit_maps(b.rest_vertices, result.vertices, result.faces, sd, result.pinched)
-    maps.cusp_share = cusp_share(b.bound_vertices, result.vertices, result.faces)
+    maps = _fit_maps(b.rest_vertices, result.vertices, b.connected_faces, sd, result.pinched)
+    maps.cusp_share = cusp_share(b.bound_vertices, result.vertices, b.connected_faces)
     return maps
 
 
@@ -78,7 +78,7 @@ def _reference(binding: Binding | MeshData) -> tuple[np.ndarray, np.ndarray, np.
         v = np.asarray(binding.vertices, dtype=np.float64)
         return v, binding.faces, unique_edges(binding.faces), v, DEFAULT_CLEARANCE, 1.0
     clearance = float(binding.options.get("clearance", DEFAULT_CLEARANCE))
-    return (binding.rest_vertices, binding.faces, np.asarray(binding.edges),
+    return (binding.rest_vertices, binding.connected_faces, np.asarray(binding.edges),
             binding.bound_vertices, clearance, binding.unit_scale)
 
 

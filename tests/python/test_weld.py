@@ -1,0 +1,78 @@
+"""Coincident vertices (STL corners, seams split by a file format) are dressed as one
+(regression, issue: foundation — an STL garment came apart by up to 40 mm with a report of
+almost no stretch)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import redress
+from redress.layers import bind_pieces
+from redress.quality import figures
+from redress.weld import Weld
+
+DATA = Path(redress.__file__).parent / "data" / "female"
+
+
+def _soup(mesh: redress.MeshData) -> tuple[np.ndarray, np.ndarray]:
+    """Every triangle with its own three corners, as an STL file stores it."""
+    return mesh.vertices[mesh.faces].reshape(-1, 3), np.arange(3 * len(mesh.faces)).reshape(-1, 3)
+
+
+def _seam(mesh: redress.MeshData) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices shared by the triangles left and right of x = 0 split in two, as a
+    glTF export splits them at a UV seam; the right side's copies come last."""
+    v, f = mesh.vertices, mesh.faces.copy()
+    right = v[f].mean(axis=1)[:, 0] > 0
+    shared = np.intersect1d(f[right].ravel(), f[~right].ravel())
+    copy = np.full(len(v), -1)
+    copy[shared] = len(v) + np.arange(len(shared))
+    fr = f[right]
+    f[right] = np.where(copy[fr] >= 0, copy[fr], fr)
+    return np.vstack([v, v[shared]]), f
+
+
+def test_weld_of_a_quad_soup() -> None:
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    f = np.array([[0, 1, 2], [3, 4, 5]])
+    w = Weld.of(v, f)
+    assert w is not None
+    assert w.first.tolist() == [0, 1, 2, 5]
+    assert w.inverse.tolist() == [0, 1, 2, 0, 2, 3]
+    assert w.faces.tolist() == [[0, 1, 2], [0, 2, 3]]
+    assert w.connected_faces().tolist() == [[0, 1, 2], [0, 2, 5]]
+    assert np.array_equal(w.expand(w.reduce(v)), v)
+    assert Weld.of(v[[0, 1, 2, 5]], np.array([[0, 1, 2], [0, 2, 3]])) is None
+
+
+@pytest.mark.parametrize("split", [_soup, _seam])
+def test_split_garment_dresses_shut(split) -> None:
+    g = redress.read_mesh(DATA / "female_sportsuit01.obj")
+    sv, sf = split(g)
+    pose = redress.read_mesh(DATA / "fight01.obj")
+    whole = redress.bind(g, DATA / "rest.obj").dress(pose)
+    b = redress.bind((sv, sf), DATA / "rest.obj")
+    r = b.dress(pose)
+    assert r.vertices.shape == sv.shape and r.faces is b.faces
+    w = Weld.of(sv, sf)
+    # every copy of a vertex lands where the others do: the seams stay shut
+    assert np.array_equal(r.vertices, w.expand(w.reduce(r.vertices)))
+    assert np.array_equal(b.bound_vertices, w.expand(w.reduce(b.bound_vertices)))
+    f, fw = figures(r), figures(whole)
+    assert f["inside"] == 0 and f["nan"] == 0
+    # the same garment as the OBJ, so about the same fit (the sweep order differs)
+    assert abs(f["stretch_p99"] - fw["stretch_p99"]) < 0.03
+    assert f["cusp_share"] < 2 * fw["cusp_share"] + 0.005
+    # sequences carry the warm start through the merge
+    frames = np.stack([redress.read_mesh(DATA / "rest.obj").vertices, pose.vertices])
+    for res in b.dress_sequence(frames):
+        assert np.array_equal(res.vertices, w.expand(w.reduce(res.vertices)))
+
+
+def test_pieces_of_a_soup_are_the_meshs_pieces() -> None:
+    g = redress.read_mesh(DATA / "female_sportsuit01.obj")
+    whole = bind_pieces(g, DATA / "rest.obj")
+    soup = bind_pieces(_soup(g), DATA / "rest.obj")
+    assert len(soup.order) == len(whole.order) == 2
