@@ -301,7 +301,10 @@ class Binding:
         #: Metres per unit of the meshes given and returned (``unit`` option; 1 for metres).
         self.unit_scale = unit_scale(unit)
         _check_height(body_rest, self.unit_scale, unit)
-        open_edges = _open_edge_count(body_rest.faces)
+        # A body split at seams (or an STL soup) is dressed against its merged vertices.
+        self._body_weld = Weld.of(body_rest.vertices, body_rest.faces)
+        body_faces = body_rest.faces if self._body_weld is None else self._body_weld.faces
+        open_edges = _open_edge_count(body_faces)
         if open_edges:
             warnings.warn(
                 f"the rest body is not closed ({open_edges} edges with one triangle): "
@@ -328,7 +331,8 @@ class Binding:
         self._core = _call(
             _core.Binding, _reduced(self._weld, garment.vertices) * k,
             garment.faces if self._weld is None else self._weld.faces,
-            body_rest.vertices * k, body_rest.faces, core_options, core_layers, core_start,
+            _reduced(self._body_weld, body_rest.vertices) * k, body_faces, core_options,
+            core_layers, core_start,
         )
         self._warn_if_repair_stretched()
 
@@ -396,7 +400,7 @@ class Binding:
 
     def _body(self, body_posed: Any) -> np.ndarray:
         v = _points(body_posed, "posed body")
-        nb = self._core.body_vertex_count
+        nb = len(self.body_rest.vertices)
         if v.shape[0] != nb:
             raise MeshMismatchError(
                 f"posed body has {v.shape[0]} vertices but the rest body has {nb}"
@@ -474,7 +478,8 @@ class Binding:
     def _dress_chunk(self, bodies: list[np.ndarray], options: dict[str, Any],
                      start: int) -> Iterator[DressResult]:
         try:
-            outs = _call(self._core.dress_batch, np.stack(bodies) * self.unit_scale, options)
+            merged = [_reduced(self._body_weld, b) for b in bodies]
+            outs = _call(self._core.dress_batch, np.stack(merged) * self.unit_scale, options)
         except (MeshMismatchError, InvalidMeshError) as exc:
             # the core counts poses from the chunk's first
             msg = re.sub(r"\bpose (\d+)", lambda m: f"pose {start + int(m.group(1))}", str(exc))
@@ -509,7 +514,8 @@ class Binding:
             # (a count unlike the binding's is left for the core to name)
             welds = self._layer_welds if len(layers) == len(self._layer_welds) else [None] * len(layers)
             layers = [_reduced(w, np.asarray(v)) * k for v, w in zip(layers, welds)]
-        return self._result(body, _call(self._core.dress, body * k, options, warm, layers))
+        core_body = _reduced(self._body_weld, body) * k
+        return self._result(body, _call(self._core.dress, core_body, options, warm, layers))
 
     def dress_sequence(
         self, frames: Iterable[np.ndarray] | np.ndarray, **options: Any
@@ -610,12 +616,15 @@ def position_adjust(
         raise MeshMismatchError(f"vertices {x.shape} and rest vertices {rest.vertices.shape} differ")
     from .report.strain import edges
 
-    e = edges(rest.faces)
-    l0 = np.linalg.norm(rest.vertices[e[:, 1]] - rest.vertices[e[:, 0]], axis=1)
+    weld = Weld.of(rest.vertices, rest.faces)  # coincident vertices move as one
+    r = _reduced(weld, rest.vertices)
+    e = edges(rest.faces if weld is None else weld.faces)
+    l0 = np.linalg.norm(r[e[:, 1]] - r[e[:, 0]], axis=1)
     w = np.ones(len(x)) if pinned is None else (~np.asarray(pinned, dtype=bool)).astype(np.float64)
-    out, rep = _call(_core.position_adjust, x, np.ascontiguousarray(e, dtype=np.int64),
-                     np.ascontiguousarray(l0), w, threshold, max_passes, omega)
-    return out, dict(rep)
+    out, rep = _call(_core.position_adjust, np.ascontiguousarray(_reduced(weld, x)),
+                     np.ascontiguousarray(e, dtype=np.int64), np.ascontiguousarray(l0),
+                     np.ascontiguousarray(_reduced(weld, w)), threshold, max_passes, omega)
+    return _expanded(weld, out), dict(rep)
 
 
 def drape(

@@ -4,13 +4,14 @@ almost no stretch)."""
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 import redress
 from redress.layers import bind_pieces
-from redress.quality import figures
+from redress.quality import figures, figures_for_vertices
 from redress.weld import Weld
 
 DATA = Path(redress.__file__).parent / "data" / "female"
@@ -76,3 +77,39 @@ def test_pieces_of_a_soup_are_the_meshs_pieces() -> None:
     whole = bind_pieces(g, DATA / "rest.obj")
     soup = bind_pieces(_soup(g), DATA / "rest.obj")
     assert len(soup.order) == len(whole.order) == 2
+
+
+def test_body_split_at_every_corner_is_dressed_as_closed() -> None:
+    # An STL body: without the merge every edge is a border ("not closed" warned) and
+    # inside/outside at edges and corners rests on single-triangle normals.
+    rest = redress.read_mesh(DATA / "rest.obj")
+    pose = redress.read_mesh(DATA / "fight01.obj")
+    g = redress.read_mesh(DATA / "female_sportsuit01.obj")
+    rv, rf = _soup(rest)
+    pv = pose.vertices[rest.faces].reshape(-1, 3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        b = redress.bind(g, (rv, rf))
+    r = b.dress(pv)
+    assert r.body_vertices.shape == pv.shape
+    whole = redress.bind(g, rest).dress(pose)
+    mask = np.load(DATA / "fight01_selfcontact.npy")
+    f = figures_for_vertices(r.vertices, b, pose.vertices, pose.faces, mask, pinched=r.pinched)
+    fw = figures(whole, mask)
+    assert f["inside"] == 0 and f["crossing_edges"] == 0
+    assert abs(f["stretch_p99"] - fw["stretch_p99"]) < 0.01
+    with pytest.raises(redress.MeshMismatchError, match="vertices"):
+        b.dress(pose.vertices)  # the merged count is the binding's business, not the caller's
+
+
+def test_position_adjust_keeps_the_copies_of_a_soup_together() -> None:
+    g = redress.read_mesh(DATA / "female_sportsuit01.obj")
+    sv, sf = _soup(g)
+    out, rep = redress.position_adjust(1.05 * sv, sv, sf, max_passes=300)
+    w = Weld.of(sv, sf)
+    assert np.array_equal(out, w.expand(w.reduce(out)))
+    e = np.unique(np.sort(w.connected_faces()[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1),
+                  axis=0)
+    s = np.linalg.norm(out[e[:, 0]] - out[e[:, 1]], axis=1) / np.linalg.norm(
+        sv[e[:, 0]] - sv[e[:, 1]], axis=1) - 1.0
+    assert rep["residual"] < 0.01 and s.max() <= 0.01 + rep["residual"] + 1e-9
