@@ -42,9 +42,9 @@ def test_npz_frames(tmp_path: Path, compressed: bool) -> None:
     np.savez(tmp_path / "bad.npz", vertices=np.zeros((2, 4, 2)))
     with pytest.raises(MeshMismatchError):
         read_frames(tmp_path / "bad.npz")
+    # another name for the only positions-shaped array is fine (see the test below)
     np.savez(tmp_path / "nokey.npz", verts=fr)
-    with pytest.raises(MeshFormatError, match="no 'vertices'"):
-        read_frames(tmp_path / "nokey.npz")
+    np.testing.assert_array_equal(np.stack(list(read_frames(tmp_path / "nokey.npz"))), fr)
 
 
 def test_pc2_and_npy_frames(tmp_path: Path) -> None:
@@ -140,3 +140,22 @@ def test_a_stack_of_no_frames_is_refused(tmp_path: Path, suffix: str) -> None:
         np.save(p, empty)
     with pytest.raises(MeshFormatError, match="no frames"):
         read_frames(p)
+
+
+@pytest.mark.parametrize("compressed", [False, True])
+def test_npz_without_vertices_key_takes_its_only_positions_array(tmp_path: Path,
+                                                                 compressed: bool) -> None:
+    fr = _frames()
+    p = tmp_path / "poses.npz"
+    (np.savez_compressed if compressed else np.savez)(p, poses=fr, t=np.arange(len(fr)))
+    seq = read_frames(p, 4)
+    assert len(seq) == len(fr) and np.array_equal(np.stack(list(seq)), fr)
+    np.savez(p, a=fr, b=fr)
+    with pytest.raises(MeshFormatError, match=r"several arrays .*\['a', 'b'\]"):
+        read_frames(p, 4)
+    np.savez(p, t=np.arange(3.0))
+    with pytest.raises(MeshFormatError, match=r"no 'vertices' array \(it holds \['t'\]\)"):
+        read_frames(p, 4)
+    np.savez(p, poses=fr)
+    with pytest.raises(MeshMismatchError):
+        read_frames(p, 5)

@@ -136,8 +136,8 @@ def _npz_frames(path: Path, n_vertices: int | None, key: str = "vertices") -> Fr
     with zf:
         member = key + ".npy"
         if member not in zf.namelist():
-            keys = [m[:-4] for m in zf.namelist() if m.endswith(".npy")]
-            raise MeshFormatError(f"{path}: no {key!r} array (it holds {keys})")
+            key = _only_positions(zf, path, key)
+            member = key + ".npy"
         info = zf.getinfo(member)
         with zf.open(info) as f:
             version = np.lib.format.read_magic(f)
@@ -180,6 +180,31 @@ def _npz_frames(path: Path, n_vertices: int | None, key: str = "vertices") -> Fr
     return FrameSequence(path, shape[0], shape[1], get, stream)
 
 
+def _npy_shape(zf: zipfile.ZipFile, member: str) -> tuple[int, ...] | None:
+    """The shape in the header of the ``.npy`` member ``member`` (``None`` if unreadable)."""
+    try:
+        with zf.open(member) as f:
+            version = np.lib.format.read_magic(f)
+            read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                           else np.lib.format.read_array_header_2_0)
+            return tuple(read_header(f)[0])
+    except (OSError, ValueError, zipfile.BadZipFile):
+        return None
+
+
+def _only_positions(zf: zipfile.ZipFile, path: Path, key: str) -> str:
+    """Without a ``key`` array, the name of the one array shaped like positions
+    (``(frames, n, 3)`` or one frame ``(n, 3)``); else an error naming the arrays there."""
+    keys = [m[:-4] for m in zf.namelist() if m.endswith(".npy")]
+    shapes = {k: _npy_shape(zf, k + ".npy") for k in keys}
+    like = [k for k, sh in shapes.items()
+            if sh is not None and len(sh) in (2, 3) and sh[-1] == 3]
+    if len(like) == 1:
+        return like[0]  # its vertex count is checked by the caller like the key's
+    what = f"several arrays shaped (frames, n, 3): {like}" if like else f"it holds {keys}"
+    raise MeshFormatError(f"{path}: no {key!r} array ({what}); store the frames as {key!r}")
+
+
 def _folder_frames(path: Path, n_vertices: int | None) -> FrameSequence:
     files = sorted((p for p in path.iterdir() if p.suffix.lower() in FRAME_FOLDER_SUFFIXES
                     and not p.name.startswith(".")), key=lambda p: natural_key(p.name))
@@ -198,7 +223,8 @@ def read_frames(path: str | os.PathLike[str], n_vertices: int | None = None) -> 
     Parameters
     ----------
     path
-        ``.npz`` with key ``vertices`` (frames, n, 3) (memory-mapped when stored
+        ``.npz`` with key ``vertices`` (frames, n, 3), or without it the one array
+        shaped ``(frames, n, 3)`` or ``(n, 3)`` (memory-mapped when stored
         uncompressed, streamed when compressed), ``.npy`` (frames, n, 3) (memory
         mapped), ``.pc2`` (memory mapped), a folder of numbered ``.obj``/``.ply``
         files (natural numeric order: ``frame_2`` before ``frame_10``), or a single
@@ -214,7 +240,8 @@ def read_frames(path: str | os.PathLike[str], n_vertices: int | None = None) -> 
     Raises
     ------
     MeshFormatError
-        Missing or unreadable path, unknown format, no ``vertices`` key, no frames.
+        Missing or unreadable path, unknown format, neither a ``vertices`` key nor a
+        single array shaped like positions, no frames.
     MeshMismatchError
         Wrong array shape, or a frame whose vertex count differs (frame named).
     InvalidMeshError
