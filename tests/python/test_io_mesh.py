@@ -165,3 +165,14 @@ def test_body_quads_fan_match_triangulated_asset() -> None:
     assert tri.vertices.shape == (13380, 3)
     np.testing.assert_array_equal(tri.faces, quads.faces)
     np.testing.assert_array_equal(tri.vertices, quads.vertices)
+
+
+def test_obj_line_continuation_joins_and_keeps_line_numbers(tmp_path: Path) -> None:
+    p = tmp_path / "cont.obj"
+    p.write_text("v 0 0 0\nv 1 0 \\\n 0\nv 1 1 0\nf 1 2 \\\n3\nq bad\n")
+    with pytest.raises(MeshFormatError, match=r"cont\.obj:7: unknown OBJ statement 'q bad'"):
+        read_mesh(p)
+    p.write_text("v 0 0 0\nv 1 0 \\\n 0\nv 1 1 0\nf 1 2 \\\n3\n")
+    m = read_mesh(p)
+    assert m.vertices.tolist() == [[0, 0, 0], [1, 0, 0], [1, 1, 0]]
+    assert m.faces.tolist() == [[0, 1, 2]]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -195,6 +196,20 @@ def _resolve(raw: np.ndarray, defined: np.ndarray, total: int, kind: str,
     return idx
 
 
+def _joined_lines(text: str) -> Iterator[tuple[int, str]]:
+    """``(line number, line)`` of an OBJ text, a line ending in a backslash joined with the
+    next (the format's continuation), numbered by its first line."""
+    lines = text.splitlines()
+    i = 0
+    while i < len(lines):
+        no, line = i + 1, lines[i]
+        while line.endswith("\\") and i + 1 < len(lines):
+            i += 1
+            line = line[:-1] + " " + lines[i]
+        yield no, line
+        i += 1
+
+
 def _read_obj(path: Path) -> MeshData:
     try:
         text = path.read_text(encoding="utf-8", errors="replace")
@@ -208,7 +223,8 @@ def _read_obj(path: Path) -> MeshData:
     f_no: list[int] = []
     f_nv: list[int] = []  # vertices defined before each face line (for negative indices)
     f_nt: list[int] = []
-    for no, line in enumerate(text.splitlines(), 1):
+    continued = "\\\n" in text or "\\\r" in text
+    for no, line in _joined_lines(text) if continued else enumerate(text.splitlines(), 1):
         head = line[:3]
         if head[:2] == "v ":
             v_lines.append(line)
