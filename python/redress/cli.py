@@ -134,14 +134,30 @@ def _entry(garment: str, pose: str, result: Any, fig: dict) -> Any:
 # ----------------------------------------------------------------------------- dress
 
 
+def _check_outputs(garments: list[str], outputs: list[str]) -> None:
+    """One ``--output`` per ``--garment``, no path twice (the second would overwrite)."""
+    if len(outputs) != len(garments):
+        raise InvalidOptionError(f"{len(garments)} --garment but {len(outputs)} --output given")
+    seen: dict[Path, str] = {}
+    for o in outputs:
+        key = Path(o).expanduser().resolve()
+        if key in seen:
+            raise InvalidOptionError(f"--output {o} given twice (it is also {seen[key]})"
+                                     if seen[key] != o else f"--output {o} given twice")
+        seen[key] = o
+
+
 def _cmd_dress(args: argparse.Namespace) -> int:
     from .api import bind
-    from .io.mesh import read_mesh, write_mesh
+    from .io.mesh import MESH_SUFFIXES, read_mesh, write_mesh
     from .quality import figures
 
     garments, outputs = args.garment, args.output
-    if len(outputs) != len(garments):
-        raise InvalidOptionError(f"{len(garments)} --garment but {len(outputs)} --output given")
+    _check_outputs(garments, outputs)
+    for o in outputs:  # before any work: a dress is not wasted on a file it cannot write
+        if Path(o).suffix.lower() not in MESH_SUFFIXES:
+            raise InvalidOptionError(f"unsupported output format {Path(o).suffix!r} for {o} "
+                                     f"(use one of {', '.join(MESH_SUFFIXES)})")
     if args.split_pieces and len(garments) != 1:
         raise InvalidOptionError("--split-pieces takes exactly one --garment")
     timings: dict[str, float] = {}
@@ -334,8 +350,7 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
     from .io.mesh import read_mesh
 
     garments, outputs = args.garment, args.output
-    if len(outputs) != len(garments):
-        raise InvalidOptionError(f"{len(garments)} --garment but {len(outputs)} --output given")
+    _check_outputs(garments, outputs)
     if args.split_pieces and len(garments) != 1:
         raise InvalidOptionError("--split-pieces takes exactly one --garment")
     meshes = [read_mesh(g) for g in garments]

@@ -405,3 +405,18 @@ def test_demo_quick(tmp_path: Path, capsys) -> None:
         assert "figures" in json.loads((out / f"{stem}.json").read_text())
     assert len(_images_exist(out / "report.html")) == 6
     assert "report:" in table
+
+
+def test_outputs_it_cannot_write_or_would_overwrite_are_refused_first(tmp_path: Path,
+                                                                      capsys) -> None:
+    assert main(_dress_args(tmp_path / "o.xyz") + FAST) == 2
+    assert "unsupported output format '.xyz'" in _one_error_line(capsys)
+    same = tmp_path / "same.obj"
+    args = ["dress", "--garment", str(GARMENT), "--garment", str(GARMENT), "--body-rest",
+            str(REST), "--body-posed", str(RUN), "--output", str(same), "--output",
+            str(tmp_path / "sub" / ".." / "same.obj")]
+    assert main(args + FAST) == 2
+    assert "given twice" in _one_error_line(capsys)
+    assert not same.exists()
+    assert main(_dress_args(tmp_path / "t.obj") + ["--threads", "-1"] + FAST) == 2
+    assert "threads must be a whole number >= 0, got -1" in _one_error_line(capsys)

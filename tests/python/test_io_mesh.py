@@ -176,3 +176,14 @@ def test_obj_line_continuation_joins_and_keeps_line_numbers(tmp_path: Path) -> N
     m = read_mesh(p)
     assert m.vertices.tolist() == [[0, 0, 0], [1, 0, 0], [1, 1, 0]]
     assert m.faces.tolist() == [[0, 1, 2]]
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".ply", ".off", ".stl", ".glb", ".gltf"])
+def test_every_mesh_suffix_writes_what_reads_back(tmp_path: Path, suffix: str) -> None:
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0.5]], float)
+    f = np.array([[0, 1, 2], [0, 2, 3]])
+    p = tmp_path / f"m{suffix}"
+    write_mesh(p, v, faces=f)
+    m = read_mesh(p)
+    # STL keeps no shared vertices: compare the triangles' corners
+    np.testing.assert_allclose(m.vertices[m.faces], v[f], atol=1e-6)

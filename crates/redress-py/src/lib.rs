@@ -105,6 +105,17 @@ fn mesh(
     TriMesh::new(points(v, what)?, faces(f, what)?, what).map_err(err)
 }
 
+/// What an option of type `T` must be, in words (for the wrong-type error).
+fn expected<T>() -> &'static str {
+    match std::any::type_name::<T>() {
+        "usize" | "u32" | "u64" => "a whole number >= 0",
+        "f64" | "f32" => "a number",
+        "bool" => "true or false",
+        "alloc::string::String" => "a string",
+        _ => "of another type",
+    }
+}
+
 /// Read options from a dict, refusing unknown keys.
 struct Opts<'a, 'py> {
     d: Option<&'a Bound<'py, PyDict>>,
@@ -121,9 +132,13 @@ impl<'a, 'py> Opts<'a, 'py> {
     fn get<T: for<'b> FromPyObject<'b>>(&mut self, key: &str, default: T) -> PyResult<T> {
         self.used.push(key.to_string());
         match self.d.map(|d| d.get_item(key)).transpose()?.flatten() {
-            Some(v) if !v.is_none() => v
-                .extract()
-                .map_err(|_| opt_err(format!("option {key} has the wrong type"))),
+            Some(v) if !v.is_none() => v.extract().map_err(|_| {
+                let got = v.repr().map(|r| r.to_string()).unwrap_or_default();
+                opt_err(format!(
+                    "option {key} must be {}, got {got}",
+                    expected::<T>()
+                ))
+            }),
             _ => Ok(default),
         }
     }

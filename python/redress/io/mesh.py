@@ -447,9 +447,16 @@ def write_mesh(
         import trimesh
 
         tm = trimesh.Trimesh(vertices, faces, process=False)
+        kind = suffix.lstrip(".")
+        # glTF as one file: its buffers embedded (else trimesh returns several files)
+        extra = {"embed_buffers": True} if kind == "gltf" else {}
         try:
-            data = tm.export(file_type=suffix.lstrip("."))
+            data = tm.export(file_type=kind, **extra)
         except (ValueError, NotImplementedError, KeyError) as exc:
             raise MeshFormatError(f"cannot write {path}: {exc}") from None
+        if isinstance(data, dict):
+            if len(data) != 1:
+                raise MeshFormatError(f"cannot write {path}: the format needs several files")
+            data = next(iter(data.values()))
         with atomic_write(path, "wb" if isinstance(data, bytes) else "w") as f:
             f.write(data)
