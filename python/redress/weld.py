@@ -4,9 +4,10 @@ STL files store every triangle with its own three corners, and glTF (and many PL
 exports) split a vertex wherever its UV or normal changes (a seam). Dressed as given, such a
 mesh is many loose pieces: nothing holds a seam shut, so it opens (an STL export of the
 bundled sportsuit dressed on fight01 came apart by up to 40 mm while its report showed
-almost no stretch). :class:`Weld` merges vertices at exactly the same position, so the core
+almost no stretch). :class:`Weld` merges vertices at the same position, so the core
 dresses the mesh the cloth is, and spreads every per-vertex result back to all copies, so
-the caller keeps the file's own vertex order, count, faces and UVs.
+the caller keeps the file's own vertex order, count, faces and UVs. Copies may differ by
+float rounding (an exporter's float32): vertices within :data:`TOLERANCE` count as one.
 """
 
 from __future__ import annotations
@@ -15,7 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Weld"]
+__all__ = ["TOLERANCE", "Weld"]
+
+#: Vertices closer than this share of the mesh's bounding-box diagonal are copies of one
+#: (a millionth: 2 µm on a 2 m body, far above float32 rounding of seam copies and far under
+#: any mesh edge; the shared MakeHuman garments have no two vertices within 1e-5 of it).
+TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -38,21 +44,36 @@ class Weld:
 
     @staticmethod
     def of(vertices: np.ndarray, faces: np.ndarray) -> Weld | None:
-        """The merge of ``vertices (n, 3)`` at exactly equal positions, ``None`` when no
-        two vertices coincide (the common case: nothing to do)."""
+        """The merge of ``vertices (n, 3)`` that lie within :data:`TOLERANCE` of the mesh's
+        size of each other without sharing an edge (seam copies never do; a triangle's own
+        corners are left apart), ``None`` when there are none (the common case)."""
         v = np.ascontiguousarray(vertices, dtype=np.float64)
-        if len(v) == 0:
+        f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+        if len(v) < 2 or not np.isfinite(v).all():
+            return None  # (non-finite positions are refused, by name, where they are used)
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+        from scipy.spatial import cKDTree
+
+        size = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+        pairs = cKDTree(v).query_pairs(TOLERANCE * size, output_type="ndarray")
+        if len(pairs) and len(f):
+            n = len(v)
+            e = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+            joined = np.isin(pairs[:, 0] * n + pairs[:, 1], e[:, 0] * n + e[:, 1])
+            pairs = pairs[~joined]
+        if len(pairs) == 0:
             return None
-        _, first, inverse = np.unique(v, axis=0, return_index=True, return_inverse=True)
-        if len(first) == len(v):
-            return None
+        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(v),) * 2)
+        _, label = connected_components(graph, directed=False)
         # Number the merged vertices in the order of their first copies.
-        order = np.argsort(first, kind="stable")
+        first_of = np.full(label.max() + 1, len(v))
+        np.minimum.at(first_of, label, np.arange(len(v)))
+        order = np.argsort(first_of, kind="stable")
         rank = np.empty_like(order)
         rank[order] = np.arange(len(order))
-        inverse = rank[inverse.reshape(-1)]
-        return Weld(first=first[order].astype(np.int64), inverse=inverse.astype(np.int64),
-                    faces=inverse[np.asarray(faces, dtype=np.int64)])
+        inverse = rank[label].astype(np.int64)
+        return Weld(first=first_of[order].astype(np.int64), inverse=inverse, faces=inverse[f])
 
     def reduce(self, per_vertex: np.ndarray) -> np.ndarray:
         """Per-vertex values ``(n, ...)`` of the mesh at the merged vertices ``(w, ...)``

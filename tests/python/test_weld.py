@@ -48,7 +48,21 @@ def test_weld_of_a_quad_soup() -> None:
     assert Weld.of(v[[0, 1, 2, 5]], np.array([[0, 1, 2], [0, 2, 3]])) is None
 
 
-@pytest.mark.parametrize("split", [_soup, _seam])
+def _seam_rounded(mesh: redress.MeshData) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_seam` with the copies rounded to float32, as an exporter writes them."""
+    v, f = _seam(mesh)
+    n = len(mesh.vertices)
+    v[n:] = v[n:].astype(np.float32)
+    return v, f
+
+
+def test_a_triangles_own_close_corners_are_not_merged() -> None:
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1e-9, 0, 0]], float)
+    assert Weld.of(v, np.array([[0, 1, 2], [3, 1, 2]])) is not None  # copies: merged
+    assert Weld.of(v, np.array([[0, 3, 2], [3, 1, 2]])) is None  # an edge: kept apart
+
+
+@pytest.mark.parametrize("split", [_soup, _seam, _seam_rounded])
 def test_split_garment_dresses_shut(split) -> None:
     g = redress.read_mesh(DATA / "female_sportsuit01.obj")
     sv, sf = split(g)
