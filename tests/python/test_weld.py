@@ -127,3 +127,23 @@ def test_position_adjust_keeps_the_copies_of_a_soup_together() -> None:
     s = np.linalg.norm(out[e[:, 0]] - out[e[:, 1]], axis=1) / np.linalg.norm(
         sv[e[:, 0]] - sv[e[:, 1]], axis=1) - 1.0
     assert rep["residual"] < 0.01 and s.max() <= 0.01 + rep["residual"] + 1e-9
+
+
+def test_cli_glb_garment_with_uv_seams_comes_out_shut(tmp_path: Path) -> None:
+    # trimesh splits the OBJ's vertices at its UV seams when it writes a GLB (1957 for 1797)
+    import trimesh
+    from redress.cli import main
+
+    glb = tmp_path / "garment.glb"
+    trimesh.load(DATA / "female_sportsuit01.obj", process=True).export(glb)
+    g = redress.read_mesh(glb)
+    w = Weld.of(g.vertices, g.faces)
+    assert w is not None and len(w.first) < len(g.vertices)
+    out = tmp_path / "dressed.glb"
+    assert main(["dress", "--garment", str(glb), "--body-rest", str(DATA / "rest.obj"),
+                 "--body-posed", str(DATA / "fight01.obj"), "--output", str(out),
+                 "--drape-steps", "1"]) == 0
+    r = redress.read_mesh(out)
+    assert r.vertices.shape == g.vertices.shape
+    gap = np.linalg.norm(r.vertices - w.expand(w.reduce(r.vertices)), axis=1)
+    assert gap.max() < 1e-6  # float32 in the file
