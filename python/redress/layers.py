@@ -320,6 +320,12 @@ class PiecesBinding:
         weld = Weld.of(mesh.vertices, mesh.faces)
         labels = (connected_pieces(mesh.faces, len(mesh.vertices)) if weld is None else
                   connected_pieces(weld.faces, len(weld.first))[weld.inverse])
+        #: As :attr:`redress.Binding.connected_faces` and :attr:`redress.Binding.edges`, for
+        #: the merged results' figures (once here, not once per dressed pose).
+        self.connected_faces = mesh.faces if weld is None else weld.connected_faces()
+        from .report.strain import edges
+
+        self.edges = edges(self.connected_faces)
         n_pieces = int(labels.max()) + 1
         d, _, _ = _call(_core.signed_distance, body_rest.vertices, body_rest.faces, mesh.vertices)
         from .api import unit_scale
@@ -376,27 +382,24 @@ class PiecesBinding:
         return DressResult(
             vertices=v, faces=self.mesh.faces, pinched=pinched, timings_ms=timings,
             report=report, body_vertices=first.body_vertices, conformed=v.copy(),
-            velocities=np.zeros_like(v), binding=_WholeMesh(self.mesh, bound, self.layers),
+            velocities=np.zeros_like(v), binding=_WholeMesh(self, bound),
         )
 
 
 class _WholeMesh:
     """What a merged pieces result needs of a binding: the whole mesh as given and repaired."""
 
-    def __init__(self, mesh: MeshData, bound: np.ndarray, layers: LayeredBinding):
-        self.garment = mesh
-        self.rest_vertices = mesh.vertices
-        self.faces = mesh.faces
+    def __init__(self, pieces: PiecesBinding, bound: np.ndarray):
+        layers = pieces.layers
+        self.garment = pieces.mesh
+        self.rest_vertices = pieces.mesh.vertices
+        self.faces = pieces.mesh.faces
         self.bound_vertices = bound
         self.body_rest = layers.body_rest
         self.options = layers.bindings[0].options
         self.unit_scale = layers.bindings[0].unit_scale
-        from .report.strain import edges
-
-        weld = Weld.of(mesh.vertices, mesh.faces)
-        #: As :attr:`redress.Binding.connected_faces`.
-        self.connected_faces = mesh.faces if weld is None else weld.connected_faces()
-        self.edges = edges(self.connected_faces)
+        self.connected_faces = pieces.connected_faces
+        self.edges = pieces.edges
 
 
 def _overlap_depth(mesh: MeshData, labels: np.ndarray, n_pieces: int, body_distance: np.ndarray,
