@@ -44,6 +44,18 @@ pub fn validate(positions: &[DVec3], faces: &[[u32; 3]], what: &str) -> Result<(
         return Err(Error::InvalidMesh(format!("{what} has no faces")));
     }
     validate_positions(positions, what)?;
+    let (lo, hi) = positions.iter().fold(
+        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+    );
+    let size = (hi - lo).length();
+    if size < MIN_SIZE {
+        // Checked before the triangles: a mesh shrunk to 1e-200 was called degenerate.
+        return Err(Error::InvalidMesh(format!(
+            "{what} is {size:e} m across (every vertex within {MIN_SIZE:e} m of one point): \
+             collapsed, or in a wrong unit"
+        )));
+    }
     let n = positions.len() as u32;
     for (t, f) in faces.iter().enumerate() {
         if let Some(&bad) = f.iter().find(|&&i| i >= n) {
@@ -70,11 +82,30 @@ pub fn validate(positions: &[DVec3], faces: &[[u32; 3]], what: &str) -> Result<(
     Ok(())
 }
 
-/// Check that every coordinate is finite.
+/// The largest coordinate magnitude accepted, metres (a thousand kilometres). Beyond it
+/// squared lengths lose every digit a garment's millimetres need, and past about 1e154
+/// they overflow: a 1e200-scaled mesh was called degenerate, not out of range.
+pub const MAX_COORDINATE: f64 = 1e6;
+
+/// The smallest mesh accepted (bounding-box diagonal), metres: a nanometre, far under any
+/// garment piece (a 4 mm button binds) and above where squared areas underflow.
+pub const MIN_SIZE: f64 = 1e-9;
+
+/// Check that every coordinate is finite and within [`MAX_COORDINATE`].
 pub fn validate_positions(positions: &[DVec3], what: &str) -> Result<()> {
     if let Some(i) = positions.iter().position(|p| !p.is_finite()) {
         return Err(Error::InvalidMesh(format!(
             "{what} vertex {i} has a non-finite coordinate (NaN or inf)"
+        )));
+    }
+    if let Some(i) = positions
+        .iter()
+        .position(|p| p.abs().max_element() > MAX_COORDINATE)
+    {
+        return Err(Error::InvalidMesh(format!(
+            "{what} vertex {i} has a coordinate of {:e} m, beyond ±{MAX_COORDINATE:e} m \
+             (a wrong unit or a corrupt file?)",
+            positions[i].abs().max_element()
         )));
     }
     Ok(())
@@ -150,4 +181,34 @@ pub fn edge_lengths(positions: &[DVec3], edges: &[[u32; 2]]) -> Vec<f64> {
         .iter()
         .map(|e| (positions[e[1] as usize] - positions[e[0] as usize]).length())
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn triangle(scale: f64) -> Vec<DVec3> {
+        vec![DVec3::ZERO, DVec3::X * scale, DVec3::Y * scale]
+    }
+
+    #[test]
+    fn coordinates_beyond_the_limit_are_named() {
+        let e = validate(&triangle(1e200), &[[0, 1, 2]], "garment").unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("vertex 1 has a coordinate of 1e200 m"),
+            "{e}"
+        );
+        assert!(validate(&triangle(0.5 * MAX_COORDINATE), &[[0, 1, 2]], "garment").is_ok());
+    }
+
+    #[test]
+    fn a_mesh_of_no_size_is_named_before_its_triangles() {
+        for s in [0.0, 1e-200, 0.5 * MIN_SIZE] {
+            let e = validate(&triangle(s), &[[0, 1, 2]], "rest body").unwrap_err();
+            assert!(e.to_string().contains("across"), "{s}: {e}");
+        }
+        // A 4 mm button is a mesh like any other.
+        assert!(validate(&triangle(0.004), &[[0, 1, 2]], "garment").is_ok());
+    }
 }

@@ -135,7 +135,7 @@ pub fn position_adjust_in(
     let mut report = AdjustReport::default();
     // Stop early once the worst violation stalls: where the constraints conflict (a
     // garment that must stretch over an LBS artefact) more passes only cost time.
-    let mut history: Vec<f64> = Vec::with_capacity(opt.max_passes);
+    let mut history: Vec<f64> = Vec::with_capacity(opt.max_passes.min(1024));
     let (lo, hi) = ((1.0 - opt.compression).max(0.0), 1.0 + opt.threshold);
     for pass in 0..opt.max_passes {
         let mut worst = 0.0f64;

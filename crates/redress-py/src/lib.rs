@@ -241,7 +241,21 @@ fn dress_options(o: Option<&Bound<'_, PyDict>>) -> PyResult<(core::DressOptions,
     };
     let threads: usize = r.get("threads", 0usize)?;
     r.finish()?;
+    let most = most_threads();
+    if threads > most {
+        // Each dress starts its own pool: a million threads hung the call.
+        return Err(opt_err(format!(
+            "threads must be at most {most} (0 = every core), got {threads}"
+        )));
+    }
     Ok((out, threads))
+}
+
+/// The most threads a call may ask for: four per core, and at least 64 (more than the
+/// cores never speeds a dress up; each thread costs a stack and a start).
+fn most_threads() -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    (4 * cores).max(64)
 }
 
 /// Run `f` on `threads` threads (0 = all cores).
@@ -666,6 +680,12 @@ fn position_adjust<'py>(
         return Err(opt_err(
             "threshold must be in (0, 1) and omega in [1, 2)".into(),
         ));
+    }
+    if max_passes > core::dress::MAX_PASSES {
+        return Err(opt_err(format!(
+            "max_passes must be at most {}, got {max_passes}",
+            core::dress::MAX_PASSES
+        )));
     }
     let rep = run(py, || {
         core::mesh::validate_positions(&p, "positions")?;
