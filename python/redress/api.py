@@ -18,7 +18,7 @@ import numpy as np
 
 from . import _core
 from .errors import InvalidMeshError, InvalidOptionError, MeshMismatchError, from_core
-from .io.mesh import MeshData, read_mesh
+from .io.mesh import MeshData, check_same_triangles, read_mesh
 from .weld import Weld
 
 __all__ = [
@@ -63,13 +63,35 @@ def as_mesh(mesh: Any, what: str = "mesh") -> MeshData:
     return MeshData(v, f, data.texcoords, data.face_texcoords, None, data.path)
 
 
+def _is_points(body: Any) -> bool:
+    """Whether ``body`` is bare positions (an array, or a list that is not ``(v, f)``)."""
+    return isinstance(body, np.ndarray) or (isinstance(body, (list, tuple)) and len(body) != 2)
+
+
 def _points(body: Any, what: str) -> np.ndarray:
-    if isinstance(body, np.ndarray) or (isinstance(body, (list, tuple)) and len(body) != 2):
+    if _is_points(body):
         v = np.ascontiguousarray(body, dtype=np.float64)
     else:
         v = as_mesh(body, what).vertices
     if v.ndim != 2 or v.shape[1] != 3:
         raise InvalidMeshError(f"{what} must have shape (n, 3), got {v.shape}")
+    return v
+
+
+def posed_points(body_posed: Any, body_rest: MeshData, what: str = "posed body") -> np.ndarray:
+    """The positions ``(nb, 3)`` of a posed body given as a path, mesh or array, checked
+    against ``body_rest``: the same vertex count and, when the pose comes as a mesh, the
+    same triangles (a mesh of the same size but another topology was dressed as garbage)."""
+    if _is_points(body_posed):
+        v, faces = _points(body_posed, what), None
+    else:
+        m = as_mesh(body_posed, what)
+        v, faces = _points(m.vertices, what), m.faces
+    nb = len(body_rest.vertices)
+    if v.shape[0] != nb:
+        raise MeshMismatchError(f"{what} has {v.shape[0]} vertices but the rest body has {nb}")
+    if faces is not None:
+        check_same_triangles(faces, body_rest.faces, what)
     return v
 
 
@@ -128,9 +150,10 @@ def outward_faces(vertices: np.ndarray, faces: np.ndarray, what: str,
     outside follow the winding); the same array otherwise."""
     if not len(faces):
         return faces
-    vol = signed_volume(vertices, faces)
-    if vol >= 0:
-        return faces
+    with np.errstate(all="ignore"):
+        vol = signed_volume(vertices, faces)
+    if not vol < 0:
+        return faces  # (a NaN volume is from coordinates the core refuses by name)
     warnings.warn(f"the {what}'s triangles face inward (signed volume {vol:.4g}): using them "
                   "flipped", stacklevel=stacklevel + 1)
     return np.ascontiguousarray(np.asarray(faces)[:, ::-1])
@@ -152,8 +175,8 @@ def _check_height(body: MeshData, scale: float, unit: str | float) -> None:
         return
     height = float(np.ptp(body.vertices, axis=0).max()) * scale
     lo, hi = PLAUSIBLE_HEIGHT_M
-    if lo <= height <= hi:
-        return
+    if lo <= height <= hi or not 1e-9 <= height <= 1e6:
+        return  # (a body of no size, or of an absurd one, is refused by the core's checks)
     raw = height / scale
     guess = min(UNITS, key=lambda name: abs(np.log(raw * UNITS[name] / 1.7)))
     fits = lo <= raw * UNITS[guess] <= hi
@@ -240,6 +263,7 @@ class SequencePlan:
     def __init__(self, options: dict[str, Any], binding_options: dict[str, Any]):
         first = dict(options)
         seq = {k: first.pop(k) for k in list(first) if k in _SEQUENCE_KEYS}
+        _check_sequence_options(seq)
         later = dict(first)
         later["rounds"] = seq.get("sequence_rounds", 0)
         later["adjust_passes"] = seq.get("sequence_adjust_passes", 20)
@@ -264,6 +288,29 @@ class SequencePlan:
         carried = prev.conformed + self.correction_scale * (prev.vertices - prev.conformed)
         return carried, prev.conformed, self.velocity_scale * prev.velocities
 
+
+def _check_sequence_options(seq: dict[str, Any]) -> None:
+    """Refuse a bad ``sequence_*`` value before the first frame is dressed (the core would
+    only see it at the second, after a frame had been handed out)."""
+    for key, value in seq.items():
+        if key in _SEQUENCE_COUNTS:
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+                raise InvalidOptionError(f"{key} must be a whole number >= 0, got {value!r}")
+            continue
+        try:
+            x = float(value)
+        except (TypeError, ValueError):
+            raise InvalidOptionError(f"{key} must be a number, got {value!r}") from None
+        most = 1.0 if key == "sequence_inertia" else float("inf")
+        if isinstance(value, bool) or not (0.0 <= x <= most) or not np.isfinite(x):
+            span = "[0, 1]" if key == "sequence_inertia" else "finite and >= 0"
+            raise InvalidOptionError(f"{key} must be {span}, got {value!r}")
+
+
+_SEQUENCE_COUNTS = frozenset({
+    "sequence_rounds", "sequence_adjust_passes", "sequence_drape_steps",
+    "sequence_relax_iterations",
+})
 
 _SEQUENCE_KEYS = frozenset({
     "sequence_rounds", "sequence_adjust_passes", "sequence_drape_steps",
@@ -399,13 +446,7 @@ class Binding:
         return tuple(_expanded(self._weld, a) for a in self._core.anchors)
 
     def _body(self, body_posed: Any) -> np.ndarray:
-        v = _points(body_posed, "posed body")
-        nb = len(self.body_rest.vertices)
-        if v.shape[0] != nb:
-            raise MeshMismatchError(
-                f"posed body has {v.shape[0]} vertices but the rest body has {nb}"
-            )
-        return v
+        return posed_points(body_posed, self.body_rest)
 
     def dress(self, body_posed: Any, **options: Any) -> DressResult:
         """Dress the garment onto ``body_posed`` (a path, mesh or ``(nb, 3)`` positions of
@@ -610,6 +651,8 @@ def position_adjust(
     ``pinned (n,) bool`` vertices do not move. Returns the new vertices and a dict with
     ``passes``, ``residual`` (largest strain beyond the band) and ``violations``.
     """
+    if isinstance(max_passes, bool) or not isinstance(max_passes, (int, np.integer)) or max_passes < 0:
+        raise InvalidOptionError(f"max_passes must be a whole number >= 0, got {max_passes!r}")
     rest = as_mesh((rest_vertices, faces), "rest garment")
     x = _points(vertices, "vertices")
     if x.shape != rest.vertices.shape:

@@ -91,15 +91,11 @@ def _read_mask(path: str | None, n: int) -> np.ndarray | None:
 
 
 def _posed(path: str, rest: Any) -> np.ndarray:
-    """Posed body vertices from ``path``; the vertex count must match the rest body."""
+    """Posed body vertices from ``path``: the rest body's vertex count and triangles."""
+    from .api import posed_points
     from .io.mesh import read_mesh
 
-    v = read_mesh(path).vertices
-    if len(v) != len(rest.vertices):
-        raise MeshMismatchError(
-            f"posed body {path} has {len(v)} vertices but the rest body has {len(rest.vertices)}"
-        )
-    return v
+    return posed_points(read_mesh(path), rest, f"posed body {path}")
 
 
 def _options(args: argparse.Namespace) -> tuple[dict, dict]:
@@ -355,7 +351,7 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
         raise InvalidOptionError("--split-pieces takes exactly one --garment")
     meshes = [read_mesh(g) for g in garments]
     rest = read_mesh(args.body_rest)
-    frames = read_frames(args.frames, n_vertices=len(rest.vertices))
+    frames = read_frames(args.frames, n_vertices=len(rest.vertices), faces=rest.faces)
     mask = _read_mask(args.self_contact, len(rest.vertices))
     bind_opts, dress_opts = _options(args)
     for key in ("inertia", "relax_iterations", "drape_steps", "rounds", "adjust_passes"):
@@ -500,12 +496,12 @@ class _Poses:
     """The posed bodies of ``redress batch``: every ``--poses`` input opened as frames,
     one output name per pose (a mesh file's stem; a stack's stem and index)."""
 
-    def __init__(self, paths: Sequence[str], n_vertices: int) -> None:
+    def __init__(self, paths: Sequence[str], n_vertices: int, faces: np.ndarray) -> None:
         from .io.frames import read_frames
 
         self.items: list[tuple[str, str, Any, int]] = []  # (name, source, frames, index)
         for path in paths:
-            frames = read_frames(path, n_vertices=n_vertices)
+            frames = read_frames(path, n_vertices=n_vertices, faces=faces)
             p = Path(path)
             if p.is_dir():
                 names = [Path(n).stem for n in frames.names]
@@ -574,7 +570,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     garment = read_mesh(args.garment)
     rest = read_mesh(args.body_rest)
-    poses = _Poses(args.poses, len(rest.vertices))
+    poses = _Poses(args.poses, len(rest.vertices), rest.faces)
     poses.check()
     fallback_mask = _read_mask(args.self_contact, len(rest.vertices))
     timings["read"] = _ms(t0)

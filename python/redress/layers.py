@@ -30,10 +30,10 @@ from .api import (
     MeshLike,
     SequencePlan,
     _call,
-    _points,
     as_mesh,
+    posed_points,
 )
-from .errors import InvalidOptionError, MeshMismatchError
+from .errors import InvalidOptionError
 from .io.mesh import MeshData
 from .weld import Weld
 
@@ -154,11 +154,7 @@ class LayeredBinding:
         return [b.repair_report for b in self.bindings]
 
     def _posed(self, body_posed: Any) -> np.ndarray:
-        body = _points(body_posed, "posed body")
-        nb = len(self.body_rest.vertices)
-        if len(body) != nb:
-            raise MeshMismatchError(f"posed body has {len(body)} vertices but the rest body has {nb}")
-        return body
+        return posed_points(body_posed, self.body_rest)
 
     def _layer_options(self, k: int, options: dict[str, Any]) -> dict[str, Any]:
         """The dress options of layer ``k`` (inner first) for the options ``options`` given."""

@@ -23,6 +23,26 @@ __all__ = ["TOLERANCE", "Weld"]
 #: any mesh edge; the shared MakeHuman garments have no two vertices within 1e-5 of it).
 TOLERANCE = 1e-6
 
+#: Mesh sizes (bounding-box diagonals) within which the merge is searched: outside, squared
+#: distances at :data:`TOLERANCE` under- or overflow (a 1e-200-scaled mesh merged into one
+#: point); such meshes are refused by the core's checks, which name them.
+_SMALLEST_SIZE, _LARGEST_SIZE = 1e-100, 1e100
+
+
+def _exact_copies(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct positions ``(u, 3)`` of ``v (n, 3)`` and each vertex's among them
+    ``(n,)``, in sorted order (a lexsort: ``np.unique(axis=0)`` cost 140 ms at 110k
+    vertices, this 20 ms)."""
+    order = np.lexsort((v[:, 2], v[:, 1], v[:, 0]))
+    s = v[order]
+    new = np.ones(len(v), dtype=bool)
+    new[1:] = (s[1:] != s[:-1]).any(axis=1)
+    if new.all():
+        return v, np.arange(len(v))
+    copy_of = np.empty(len(v), dtype=np.int64)
+    copy_of[order] = np.cumsum(new) - 1
+    return s[new], copy_of
+
 
 @dataclass(frozen=True)
 class Weld:
@@ -51,21 +71,32 @@ class Weld:
         f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
         if len(v) < 2 or not np.isfinite(v).all():
             return None  # (non-finite positions are refused, by name, where they are used)
+        with np.errstate(over="ignore"):
+            size = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+        if not _SMALLEST_SIZE <= size <= _LARGEST_SIZE:
+            return None  # (distances would under- or overflow; the core names the mesh's size)
+        # Exact copies first, as groups: a pair search over a mesh piled on one point
+        # listed every pair (13,380 body vertices at the origin: 12 s).
+        unique, copy_of = _exact_copies(v)
+        if len(f) and len(unique) < len(v):
+            c = copy_of[f]
+            if ((c[:, 0] == c[:, 1]) | (c[:, 1] == c[:, 2]) | (c[:, 0] == c[:, 2])).any():
+                return None  # a triangle with two corners at one point: the core names it
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import connected_components
         from scipy.spatial import cKDTree
 
-        size = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
-        pairs = cKDTree(v).query_pairs(TOLERANCE * size, output_type="ndarray")
+        m = len(unique)
+        pairs = cKDTree(unique).query_pairs(TOLERANCE * size, output_type="ndarray")
         if len(pairs) and len(f):
-            n = len(v)
-            e = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-            joined = np.isin(pairs[:, 0] * n + pairs[:, 1], e[:, 0] * n + e[:, 1])
+            e = np.sort(copy_of[f[:, [0, 1, 1, 2, 2, 0]]].reshape(-1, 2), axis=1)
+            joined = np.isin(pairs[:, 0] * m + pairs[:, 1], e[:, 0] * m + e[:, 1])
             pairs = pairs[~joined]
-        if len(pairs) == 0:
+        if len(pairs) == 0 and m == len(v):
             return None
-        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(v),) * 2)
+        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(m, m))
         _, label = connected_components(graph, directed=False)
+        label = label[copy_of]
         # Number the merged vertices in the order of their first copies.
         first_of = np.full(label.max() + 1, len(v))
         np.minimum.at(first_of, label, np.arange(len(v)))

@@ -339,3 +339,47 @@ def test_a_garment_too_small_for_the_body_warns() -> None:
     c = g.vertices.mean(axis=0)
     with pytest.warns(UserWarning, match=r"rest repair stretched the garment by \d+%"):
         redress.bind(((g.vertices - c) * 0.9 + c, g.faces), body)
+
+
+def test_bad_input_found_by_probing_is_refused_by_name(bindings) -> None:
+    """Regression (issue: foundation, bad input): inputs that crashed the process, hung it,
+    raised an untyped error or were dressed without a word, found by feeding the API odd
+    values."""
+    from redress.errors import InvalidOptionError
+
+    body = redress.read_mesh(DATA / "female" / "rest.obj")
+    g = redress.read_mesh(DATA / "female" / "female_sportsuit01.obj")
+    pose = redress.read_mesh(DATA / "female" / "run01.obj")
+    b = bindings["female_sportsuit01"]
+    # Coordinates whose squares overflow: scipy's ValueError from the vertex merge before.
+    with pytest.raises(redress.InvalidMeshError, match="beyond"):
+        redress.bind((g.vertices * 1e200, g.faces), (body.vertices * 1e200, body.faces))
+    # A mesh of no size: merged into one point (12-21 s of pair search), then "repeats a
+    # vertex" in the merged numbering.
+    with pytest.raises(redress.InvalidMeshError, match="across"):
+        redress.bind(g, (np.zeros_like(body.vertices), body.faces))
+    with pytest.raises(redress.InvalidMeshError, match="across"):
+        redress.bind((g.vertices * 1e-200, g.faces), (body.vertices * 1e-200, body.faces))
+    # A posed mesh of the rest body's size but other triangles was dressed as if it were a
+    # pose; the same triangles listed, started or wound otherwise still are one.
+    other = np.vstack([pose.faces[1:], [[0, 5, 9]]])
+    with pytest.raises(redress.MeshMismatchError, match="other triangles"):
+        b.dress((pose.vertices, other))
+    with pytest.raises(redress.MeshMismatchError, match="triangles"):
+        b.dress((pose.vertices, pose.faces[1:]))
+    same = (pose.vertices, np.roll(pose.faces, 1, axis=1)[::-1, ::-1])
+    assert np.array_equal(b.dress(same).vertices, b.dress(pose.vertices).vertices)
+    # A million threads hung the call (each dress starts its pool).
+    with pytest.raises(InvalidOptionError, match="threads must be at most"):
+        b.dress(pose, threads=10**6)
+    # max_passes: a negative or fractional count raised OverflowError / TypeError, a huge
+    # one aborted the process (a history buffer of that size).
+    for bad in (-1, 2.5, 10**15):
+        with pytest.raises(InvalidOptionError, match="max_passes"):
+            redress.position_adjust(g.vertices, g.vertices, g.faces, max_passes=bad)
+    # A bad sequence option is refused before the first frame, not after it was handed out.
+    frames = b.dress_sequence([pose.vertices], sequence_correction_scale=float("nan"))
+    with pytest.raises(InvalidOptionError, match="sequence_correction_scale"):
+        next(frames)
+    with pytest.raises(InvalidOptionError, match="sequence_rounds"):
+        next(b.dress_sequence([pose.vertices], sequence_rounds=-1))

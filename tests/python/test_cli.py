@@ -105,6 +105,18 @@ def test_bad_input_one_line_no_output(tmp_path: Path, capsys, kind: str) -> None
     assert not out.parent.exists() or not any(out.parent.iterdir())
 
 
+def test_a_posed_body_of_other_triangles_is_refused(tmp_path: Path, capsys) -> None:
+    """Regression (issue: foundation, bad input): a posed mesh with the rest body's vertex
+    count but other triangles was dressed as a pose (exit 0, an output written)."""
+    run = read_mesh(RUN)
+    other = tmp_path / "other.obj"
+    write_mesh(other, run.vertices, np.vstack([run.faces[1:], [[0, 5, 9]]]))
+    out = tmp_path / "out.obj"
+    assert main(_dress_args(out, posed=other)) == 2
+    assert "other triangles than the rest body" in _one_error_line(capsys)
+    assert not out.exists()
+
+
 def test_usage_errors_are_one_line(tmp_path: Path, capsys) -> None:
     with pytest.raises(SystemExit) as exc:
         main(["dress", "--garment", str(GARMENT)])

@@ -159,3 +159,21 @@ def test_npz_without_vertices_key_takes_its_only_positions_array(tmp_path: Path,
     np.savez(p, poses=fr)
     with pytest.raises(MeshMismatchError):
         read_frames(p, 5)
+
+
+def test_mesh_frames_with_other_triangles_are_refused(tmp_path: Path) -> None:
+    """Regression (issue: sequences, inputs): a folder frame of the rest body's vertex count
+    but other triangles was dressed as a pose of it. Another order, start or winding of the
+    same triangles is the same pose."""
+    fr = _frames(3)
+    faces = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
+    write_mesh(tmp_path / "f_0.obj", fr[0], faces)
+    write_mesh(tmp_path / "f_1.obj", fr[1], faces[::-1, ::-1])
+    write_mesh(tmp_path / "f_2.obj", fr[2], np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 0]]))
+    seq = read_frames(tmp_path, n_vertices=4, faces=faces)
+    np.testing.assert_allclose(seq[1], fr[1], rtol=1e-6)
+    with pytest.raises(MeshMismatchError, match=r"frame 2 \(.*f_2\.obj\) has other triangles"):
+        seq[2]
+    assert len(list(read_frames(tmp_path, n_vertices=4))) == 3  # without faces: positions only
+    with pytest.raises(MeshMismatchError, match="other triangles"):
+        read_frames(tmp_path / "f_2.obj", n_vertices=4, faces=faces)

@@ -25,7 +25,7 @@ from ..errors import (
 )
 from .atomic import atomic_write
 from .glb import GlbMesh, write_glb
-from .mesh import MESH_SUFFIXES, MeshData, read_mesh, write_mesh
+from .mesh import MESH_SUFFIXES, MeshData, check_same_triangles, read_mesh, write_mesh
 from .pc2 import Pc2Writer, read_pc2
 
 __all__ = [
@@ -205,19 +205,35 @@ def _only_positions(zf: zipfile.ZipFile, path: Path, key: str) -> str:
     raise MeshFormatError(f"{path}: no {key!r} array ({what}); store the frames as {key!r}")
 
 
-def _folder_frames(path: Path, n_vertices: int | None) -> FrameSequence:
+def _mesh_frame(path: Path, faces: np.ndarray | None, n_vertices: int | None,
+                what: str) -> np.ndarray:
+    """The positions of one mesh frame, its triangles checked against ``faces`` (when its
+    vertex count is the expected one: a wrong count is named by the count check)."""
+    m = read_mesh(path)
+    if faces is not None and n_vertices in (None, len(m.vertices)):
+        check_same_triangles(m.faces, faces, what)
+    return m.vertices
+
+
+def _folder_frames(path: Path, n_vertices: int | None,
+                   faces: np.ndarray | None) -> FrameSequence:
     files = sorted((p for p in path.iterdir() if p.suffix.lower() in FRAME_FOLDER_SUFFIXES
                     and not p.name.startswith(".")), key=lambda p: natural_key(p.name))
     if not files:
         raise MeshFormatError(f"{path}: folder holds no {'/'.join(FRAME_FOLDER_SUFFIXES)} frames")
-    first = read_mesh(files[0]).vertices
+
+    def frame(i: int) -> np.ndarray:
+        return _mesh_frame(files[i], faces, n_vertices, f"frame {i} ({files[i]})")
+
+    first = frame(0)
     _check_count(path, len(first), n_vertices, f"frame 0 ({files[0].name})")
     return FrameSequence(path, len(files), len(first),
-                         lambda i: first if i == 0 else read_mesh(files[i]).vertices,
+                         lambda i: first if i == 0 else frame(i),
                          names=[p.name for p in files])
 
 
-def read_frames(path: str | os.PathLike[str], n_vertices: int | None = None) -> FrameSequence:
+def read_frames(path: str | os.PathLike[str], n_vertices: int | None = None,
+                faces: np.ndarray | None = None) -> FrameSequence:
     """Open a sequence of posed positions.
 
     Parameters
@@ -231,6 +247,10 @@ def read_frames(path: str | os.PathLike[str], n_vertices: int | None = None) -> 
         mesh file (one frame).
     n_vertices
         Expected vertices per frame (e.g. the rest body's count).
+    faces : (m, 3) int, optional
+        The rest body's triangles: a mesh frame (a folder's file, a single mesh) with the
+        expected vertex count must have the same ones (see
+        :func:`redress.io.mesh.check_same_triangles`).
 
     Returns
     -------
@@ -243,19 +263,19 @@ def read_frames(path: str | os.PathLike[str], n_vertices: int | None = None) -> 
         Missing or unreadable path, unknown format, neither a ``vertices`` key nor a
         single array shaped like positions, no frames.
     MeshMismatchError
-        Wrong array shape, or a frame whose vertex count differs (frame named).
+        Wrong array shape, or a frame whose vertex count or triangles differ (frame named).
     InvalidMeshError
         A frame with non-finite positions (raised when that frame is read).
     """
-    seq = _open_frames(Path(path), n_vertices)
+    seq = _open_frames(Path(path), n_vertices, faces)
     if len(seq) == 0:
         raise MeshFormatError(f"{path}: holds no frames")
     return seq
 
 
-def _open_frames(p: Path, n_vertices: int | None) -> FrameSequence:
+def _open_frames(p: Path, n_vertices: int | None, faces: np.ndarray | None) -> FrameSequence:
     if p.is_dir():
-        return _folder_frames(p, n_vertices)
+        return _folder_frames(p, n_vertices, faces)
     if not p.is_file():
         raise MeshFormatError(f"frames not found: {p}")
     suffix = p.suffix.lower()
@@ -270,7 +290,7 @@ def _open_frames(p: Path, n_vertices: int | None) -> FrameSequence:
     if suffix == ".pc2":
         return _from_array(p, read_pc2(p, mmap=True), n_vertices)
     if suffix in MESH_SUFFIXES:
-        return _from_array(p, read_mesh(p).vertices, n_vertices)
+        return _from_array(p, _mesh_frame(p, faces, n_vertices, f"frames {p}"), n_vertices)
     raise MeshFormatError(f"unsupported frames format {suffix!r} for {p} "
                           "(use .npz, .npy, .pc2, a mesh file or a folder of meshes)")
 

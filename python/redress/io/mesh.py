@@ -21,7 +21,8 @@ import numpy as np
 from ..errors import InvalidMeshError, MeshFormatError, MeshMismatchError
 from .atomic import atomic_write
 
-__all__ = ["MESH_SUFFIXES", "MeshData", "read_mesh", "validate_mesh", "write_mesh"]
+__all__ = ["MESH_SUFFIXES", "MeshData", "check_same_triangles", "read_mesh", "validate_mesh",
+           "write_mesh"]
 
 #: File suffixes :func:`read_mesh` accepts.
 MESH_SUFFIXES = (".obj", ".ply", ".off", ".stl", ".glb", ".gltf")
@@ -460,3 +461,43 @@ def write_mesh(
             data = next(iter(data.values()))
         with atomic_write(path, "wb" if isinstance(data, bytes) else "w") as f:
             f.write(data)
+
+
+def check_same_triangles(faces: np.ndarray, rest_faces: np.ndarray, what: str) -> None:
+    """Raise :class:`MeshMismatchError` when a posed mesh's triangles ``faces (m, 3)`` are
+    not the rest body's ``rest_faces (m, 3)``; ``what`` names the posed mesh.
+
+    Only the set of corner triples counts (the rest faces are the ones used): an export
+    that lists the triangles in another order, or starts or winds them differently, is
+    the same pose."""
+    f, r = np.asarray(faces).reshape(-1, 3), np.asarray(rest_faces).reshape(-1, 3)
+    if f.shape != r.shape:
+        raise MeshMismatchError(
+            f"{what} has {len(f)} triangles but the rest body has {len(r)}: not a pose of it")
+
+    def rows(x: np.ndarray) -> np.ndarray:
+        x = np.sort(x, axis=1)
+        return x[np.lexsort(x.T[::-1])]
+
+    if np.array_equal(f, r) or np.array_equal(rows(f), rows(r)):
+        return
+    missing = ~_rows_in(np.sort(r, axis=1), np.sort(f, axis=1))
+    k = int(np.flatnonzero(missing)[0]) if missing.any() else 0
+    raise MeshMismatchError(
+        f"{what} has other triangles than the rest body ({int(missing.sum())} of the rest "
+        f"body's are not in it, the first: triangle {k}, vertices "
+        f"{tuple(int(i) for i in r[k])}): not a pose of the rest body")
+
+
+def _rows_in(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """For each row of ``a`` (m, 3) ints, whether it is a row of ``b``."""
+    n = int(max(a.max(initial=0), b.max(initial=0))) + 1
+    if n**3 >= 2**63:  # (over two million vertices: the packed key would overflow)
+        have = set(map(tuple, b.tolist()))
+        return np.array([t in have for t in map(tuple, a.tolist())], dtype=bool)
+
+    def key(x: np.ndarray) -> np.ndarray:
+        x = x.astype(np.int64)
+        return (x[:, 0] * n + x[:, 1]) * n + x[:, 2]
+
+    return np.isin(key(a), key(b))
