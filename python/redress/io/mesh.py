@@ -486,7 +486,9 @@ def check_same_triangles(faces: np.ndarray, rest_faces: np.ndarray, what: str) -
     raise MeshMismatchError(
         f"{what} has other triangles than the rest body ({int(missing.sum())} of the rest "
         f"body's are not in it, the first: triangle {k}, vertices "
-        f"{tuple(int(i) for i in r[k])}): not a pose of the rest body")
+        f"{tuple(int(i) for i in r[k])}): not a pose of the rest body (if only the "
+        "triangulation differs and the vertices are the rest body's, in its order, pass the "
+        "positions alone, an (n, 3) array)")
 
 
 def _rows_in(a: np.ndarray, b: np.ndarray) -> np.ndarray:
