@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -863,10 +864,47 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Arguments that name files the command reads, and ones that name files it writes.
+_INPUT_ARGS = ("garment", "body_rest", "body_posed", "frames", "poses", "result", "compare",
+               "self_contact")
+_OUTPUT_ARGS = ("output", "report")
+
+
+def _paths(args: argparse.Namespace, names: Sequence[str]) -> list[tuple[str, str]]:
+    """``(flag, path)`` of every path given to the arguments ``names``."""
+    out = []
+    for name in names:
+        value = getattr(args, name, None)
+        for v in value if isinstance(value, list) else [value]:
+            if isinstance(v, str):
+                out.append(("--" + name.replace("_", "-"), v))
+    return out
+
+
+def _same_file(a: str, b: str) -> bool:
+    pa, pb = Path(a).expanduser(), Path(b).expanduser()
+    try:
+        return os.path.samefile(pa, pb)
+    except OSError:  # (one does not exist yet)
+        return pa.resolve() == pb.resolve()
+
+
+def _check_inputs_kept(args: argparse.Namespace) -> None:
+    """Refuse an output that is one of the inputs: ``--output G`` with ``--garment G``
+    replaced the garment by its dressed pose, and every later run bound that instead."""
+    inputs = _paths(args, _INPUT_ARGS)
+    for flag, out in _paths(args, _OUTPUT_ARGS):
+        for in_flag, src in inputs:
+            if _same_file(out, src):
+                raise InvalidOptionError(f"{flag} {out} is also the {in_flag} input: writing it "
+                                         "would overwrite the input")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``redress`` command line; return the exit code (0 ok, 2 error, 130 Ctrl-C)."""
     args = _parser().parse_args(argv)
     try:
+        _check_inputs_kept(args)
         return int(args.run(args))
     except RedressError as exc:
         msg = str(exc)

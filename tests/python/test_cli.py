@@ -117,6 +117,22 @@ def test_a_posed_body_of_other_triangles_is_refused(tmp_path: Path, capsys) -> N
     assert not out.exists()
 
 
+def test_an_output_that_is_an_input_is_refused(tmp_path: Path, capsys) -> None:
+    """Regression (issue: foundation, CLI): ``--output G`` with ``--garment G`` replaced the
+    garment file by its dressed pose (exit 0), and every later run bound that instead."""
+    g = tmp_path / "g.obj"
+    g.write_bytes(GARMENT.read_bytes())
+    assert main(_dress_args(tmp_path / "." / "g.obj", garment=g)) == 2
+    assert "is also the --garment input" in _one_error_line(capsys)
+    assert g.read_bytes() == GARMENT.read_bytes()
+    posed = tmp_path / "run01.obj"
+    posed.write_bytes(RUN.read_bytes())
+    assert main(_dress_args(tmp_path / "out.obj", garment=g, posed=posed)
+                + ["--report", str(posed)]) == 2
+    assert "is also the --body-posed input" in _one_error_line(capsys)
+    assert posed.read_bytes() == RUN.read_bytes() and not (tmp_path / "out.obj").exists()
+
+
 def test_usage_errors_are_one_line(tmp_path: Path, capsys) -> None:
     with pytest.raises(SystemExit) as exc:
         main(["dress", "--garment", str(GARMENT)])
