@@ -137,10 +137,12 @@ pub fn position_adjust_in(
     // garment that must stretch over an LBS artefact) more passes only cost time.
     let mut history: Vec<f64> = Vec::with_capacity(opt.max_passes.min(1024));
     let (lo, hi) = ((1.0 - opt.compression).max(0.0), 1.0 + opt.threshold);
+    let order = sweep_order(&springs.edges, x.len());
     for pass in 0..opt.max_passes {
         let mut worst = 0.0f64;
         let mut violations = 0;
-        for (e, &l0) in springs.edges.iter().zip(&springs.rest) {
+        for &k in &order {
+            let (e, l0) = (springs.edges[k as usize], springs.rest[k as usize]);
             let (i, j) = (e[0] as usize, e[1] as usize);
             let d = x[j] - x[i];
             let l2 = d.length_squared();
@@ -200,6 +202,59 @@ pub fn position_adjust_in(
     report
 }
 
+/// Springs per block of [`sweep_order`]: a block's end points stay in the L1 cache, and it
+/// holds a few independent groups.
+const SWEEP_CHUNK: usize = 64;
+
+/// The order `(e,)` in which a pass visits the springs `edges` `(e, 2)` of `n` vertices:
+/// block by block of [`SWEEP_CHUNK`] springs in their own order, and within a block grouped
+/// by a greedy edge colouring, so that no two springs of a group share an end point.
+///
+/// Sorted edges put the springs of a vertex next to each other, and each correction then
+/// waits on the store of the one before (a chain of square roots and divisions); grouped,
+/// the processor overlaps them. Blocks keep the memory access local: colouring the whole
+/// list at once cut the time of position adjustment by 20% on female_sportsuit01 but not
+/// at all on the larger male_casualsuit03. Measured with blocks, one thread, medians of
+/// 6 × 8 dresses interleaved with the sorted order: position adjustment 18.0 → 14.5 ms
+/// (female_sportsuit01 × fight01) and 21.1 → 17.9 ms (male_casualsuit03 × run01). The
+/// quality figures of the 20 shared cases moved as from any reordering, a little for the
+/// better (`bench/figures.py`: stretch p99 mean 0.1574 → 0.1568, stretch max median 0.42
+/// → 0.35, crossing edges 2 → 0, cusp mean 0.81% → 0.83%); a stretched strip converges
+/// in 220 passes instead of 216.
+pub fn sweep_order(edges: &[[u32; 2]], n: usize) -> Vec<u32> {
+    // Colours taken, per vertex, within the current block (a vertex has far fewer than 64
+    // springs; past 63 colours the rest share the last one, which is only slower).
+    let mut used = vec![0u64; n];
+    let mut order = Vec::with_capacity(edges.len());
+    for (b, block) in edges.chunks(SWEEP_CHUNK).enumerate() {
+        let mut coloured: Vec<(u32, u32)> = block
+            .iter()
+            .enumerate()
+            .map(|(k, e)| {
+                let (i, j) = (e[0] as usize, e[1] as usize);
+                let taken = used.get(i).copied().unwrap_or(0) | used.get(j).copied().unwrap_or(0);
+                let c = (!taken).trailing_zeros().min(63);
+                for v in [i, j] {
+                    if let Some(u) = used.get_mut(v) {
+                        *u |= 1 << c;
+                    }
+                }
+                (c, (b * SWEEP_CHUNK + k) as u32)
+            })
+            .collect();
+        for e in block {
+            for &v in e {
+                if let Some(u) = used.get_mut(v as usize) {
+                    *u = 0;
+                }
+            }
+        }
+        coloured.sort_unstable();
+        order.extend(coloured.into_iter().map(|(_, k)| k));
+    }
+    order
+}
+
 /// Largest relative strain beyond `[1 − threshold, 1 + threshold]` over all springs.
 pub fn residual(x: &[DVec3], springs: &Springs, threshold: f64, compression: f64) -> f64 {
     springs
@@ -246,7 +301,14 @@ pub(crate) mod tests {
     fn stretched_strip_ends_within_threshold() {
         let (mut x, springs) = strip(20, 1.3);
         let w = vec![1.0; x.len()];
-        let r = position_adjust(&mut x, &springs, &w, &AdjustOptions::default());
+        // Uniform contraction travels through the strip one Gauss–Seidel pass at a time:
+        // about 220 passes until no spring is beyond the band.
+        let opt = AdjustOptions {
+            max_passes: 1000,
+            ..Default::default()
+        };
+        let r = position_adjust(&mut x, &springs, &w, &opt);
+        assert!(r.violations == 0 && r.passes < 1000, "{r:?}");
         assert!(r.residual <= 1e-4, "{r:?}");
         for (e, &l0) in springs.edges.iter().zip(&springs.rest) {
             let l = (x[e[1] as usize] - x[e[0] as usize]).length();
@@ -256,6 +318,35 @@ pub(crate) mod tests {
                 l / l0 - 1.0
             );
         }
+    }
+
+    #[test]
+    fn sweep_order_is_a_permutation_of_independent_groups() {
+        let (x, springs) = strip(200, 1.0);
+        let order = sweep_order(&springs.edges, x.len());
+        let mut seen = order.clone();
+        seen.sort_unstable();
+        assert_eq!(seen, (0..springs.edges.len() as u32).collect::<Vec<_>>());
+        for (b, block) in order.chunks(SWEEP_CHUNK).enumerate() {
+            assert!(block.iter().all(|&k| k as usize / SWEEP_CHUNK == b));
+        }
+        // Neighbours in the order share an end point only where a colour group ends, so
+        // far fewer often than in the sorted order.
+        let shared = |o: &[u32]| {
+            o.windows(2)
+                .filter(|w| {
+                    let (a, b) = (springs.edges[w[0] as usize], springs.edges[w[1] as usize]);
+                    a.iter().any(|v| b.contains(v))
+                })
+                .count()
+        };
+        let sorted: Vec<u32> = (0..springs.edges.len() as u32).collect();
+        assert!(
+            shared(&order) * 4 < shared(&sorted),
+            "{} vs {}",
+            shared(&order),
+            shared(&sorted)
+        );
     }
 
     #[test]
