@@ -4,8 +4,9 @@ mod common;
 use common::*;
 use redress_core::bvh::traverse::segment_triangle;
 use redress_core::bvh::Bvh;
+use redress_core::mesh::TriMesh;
 use redress_core::point_triangle::closest_point_on_triangle;
-use redress_core::winding_number::winding_numbers;
+use redress_core::winding_number::{winding_numbers, winding_numbers_brute};
 use redress_core::DVec3;
 
 #[test]
@@ -98,4 +99,58 @@ fn winding_number_is_one_inside_zero_outside() {
     let w = winding_numbers(&mesh, &pts);
     assert!((w[0] - 1.0).abs() < 1e-9 && (w[1] - 1.0).abs() < 1e-9);
     assert!(w[2].abs() < 1e-9 && w[3].abs() < 1e-9);
+}
+
+/// The hierarchical winding number against the sum over every triangle at `points`.
+fn assert_winding_matches_brute(mesh: &TriMesh, points: &[DVec3], what: &str) {
+    let fast = winding_numbers(mesh, points);
+    let brute = winding_numbers_brute(mesh, points);
+    for (k, (f, b)) in fast.iter().zip(&brute).enumerate() {
+        assert!((f - b).abs() < 1e-9, "{what}: point {k}: {f} vs {b}");
+    }
+}
+
+#[test]
+fn winding_number_hierarchy_matches_brute_force() {
+    // Closed: a sphere, with points inside, outside and near the surface.
+    let ball = sphere(DVec3::new(0.5, 0.5, 0.5), 0.4, 24, 40);
+    let mut pts = random_points(3, 400, -0.2, 1.2);
+    pts.extend(
+        ball.positions
+            .iter()
+            .map(|v| *v + (*v - DVec3::splat(0.5)) * 0.01),
+    );
+    pts.extend(
+        ball.positions
+            .iter()
+            .map(|v| *v - (*v - DVec3::splat(0.5)) * 0.01),
+    );
+    assert_winding_matches_brute(&ball, &pts, "sphere");
+    // Self-overlapping (as an LBS body at a crease): two spheres in one mesh, w = 2 where
+    // they overlap.
+    let other = sphere(DVec3::new(0.75, 0.5, 0.5), 0.4, 20, 32);
+    let mut both = ball.clone();
+    let off = both.positions.len() as u32;
+    both.positions.extend_from_slice(&other.positions);
+    both.faces.extend(
+        other
+            .faces
+            .iter()
+            .map(|f| [f[0] + off, f[1] + off, f[2] + off]),
+    );
+    assert_winding_matches_brute(&both, &pts, "overlapping spheres");
+    let w = winding_numbers(&both, &[DVec3::new(0.62, 0.5, 0.5)]);
+    assert!((w[0] - 2.0).abs() < 1e-9, "{w:?}");
+    // Open: the sphere's upper half (non-integer winding numbers).
+    let mut half = ball.clone();
+    half.faces.retain(|f| {
+        f.iter()
+            .all(|&v| half.positions[v as usize].z >= 0.5 - 1e-12)
+    });
+    assert_winding_matches_brute(&half, &pts, "hemisphere");
+    // A soup of random triangles.
+    for seed in 0..3 {
+        let mesh = soup(seed, 500);
+        assert_winding_matches_brute(&mesh, &random_points(seed + 20, 300, -0.3, 1.3), "soup");
+    }
 }
