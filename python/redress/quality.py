@@ -15,12 +15,12 @@ import numpy as np
 from . import _core
 from .errors import MeshMismatchError, from_core
 from .io.mesh import MeshData
-from .report import FitMaps, cusp_share
-from .report import edges as unique_edges
-from .report import fit_maps as _fit_maps
+from .report.curvature import cusp_share
+from .report.strain import edges as unique_edges
 
 if TYPE_CHECKING:
     from .api import Binding, DressResult
+    from .report.fit_report import FitMaps
 
 __all__ = ["DEFAULT_CLEARANCE", "figures", "figures_for_vertices", "fit_maps", "signed_distance"]
 
@@ -65,6 +65,8 @@ def fit_maps(result: DressResult) -> FitMaps:
     b = result.binding
     sd, _, _ = signed_distance(result.body_vertices, b.body_rest.faces, result.vertices)
     sd = sd * b.unit_scale  # metres, whatever the meshes' unit
+    from .report.fit_report import fit_maps as _fit_maps
+
     maps = _fit_maps(b.rest_vertices, result.vertices, b.connected_faces, sd, result.pinched)
     maps.cusp_share = cusp_share(b.bound_vertices, result.vertices, b.connected_faces)
     return maps

@@ -82,11 +82,13 @@ class Weld:
             c = copy_of[f]
             if ((c[:, 0] == c[:, 1]) | (c[:, 1] == c[:, 2]) | (c[:, 0] == c[:, 2])).any():
                 return None  # a triangle with two corners at one point: the core names it
+        m = len(unique)
+        if m == len(v) and not _may_have_near_pairs(unique, TOLERANCE * size):
+            return None
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import connected_components
         from scipy.spatial import cKDTree
 
-        m = len(unique)
         pairs = cKDTree(unique).query_pairs(TOLERANCE * size, output_type="ndarray")
         if len(pairs) and len(f):
             e = np.sort(copy_of[f[:, [0, 1, 1, 2, 2, 0]]].reshape(-1, 2), axis=1)
@@ -119,3 +121,23 @@ class Weld:
         """The mesh's triangles ``(m, 3)`` over the first copies only: the same vertex
         numbering as the mesh, with the seams closed (for edges and dihedral angles)."""
         return self.first[self.faces]
+
+
+def _may_have_near_pairs(points: np.ndarray, r: float) -> bool:
+    """Whether two of ``points (m, 3)`` (all distinct) might lie within ``r`` of each
+    other: ``False`` means surely not.
+
+    Two points within ``r`` share a cell of at least one of the eight grids of cells of
+    side ``2r`` shifted by 0 or ``r`` along each axis (along one axis, the segment between
+    them holds at most one multiple of ``r``, the boundaries of one of the two grids). So
+    a mesh whose points keep to their own cells in all eight needs no pair search: the
+    common case, where importing ``scipy.spatial`` for it took 350 ms of every bind.
+    """
+    cell = 2.0 * r * (1.0 + 1e-6)
+    base = points / cell
+    for shift in np.ndindex(2, 2, 2):
+        keys = np.floor(base + 0.5 * np.asarray(shift)).astype(np.int64)
+        if len(np.unique(keys, axis=0)) < len(keys):
+            return True
+    return False
+

@@ -147,3 +147,32 @@ def test_cli_glb_garment_with_uv_seams_comes_out_shut(tmp_path: Path) -> None:
     assert r.vertices.shape == g.vertices.shape
     gap = np.linalg.norm(r.vertices - w.expand(w.reduce(r.vertices)), axis=1)
     assert gap.max() < 1e-6  # float32 in the file
+
+
+def test_the_grid_check_before_the_pair_search_never_misses_a_pair() -> None:
+    """The eight shifted grids that spare most binds the pair search (and its scipy import)
+    answer "maybe" whenever two points are within reach, checked by brute force."""
+    from redress.weld import _may_have_near_pairs
+    from scipy.spatial.distance import pdist
+
+    r = 1e-3
+    rng = np.random.default_rng(7)
+    for trial in range(200):
+        pts = rng.uniform(0.0, 0.05, (60, 3))
+        if trial % 2:
+            # Plant a pair within reach, in any direction, anywhere against the grid.
+            d = rng.normal(size=3)
+            pts[1] = pts[0] + d / np.linalg.norm(d) * r * rng.uniform(0.0, 1.0)
+        near = pdist(pts).min() <= r
+        if near:
+            assert _may_have_near_pairs(pts, r), trial
+    lattice = np.stack(np.meshgrid(*[np.arange(8) * 10 * r] * 3), -1).reshape(-1, 3)
+    assert not _may_have_near_pairs(lattice + 0.3 * r, r)
+
+
+def test_a_near_copy_is_still_merged() -> None:
+    g = redress.read_mesh(DATA / "female_sportsuit01.obj")
+    v = np.vstack([g.vertices, g.vertices[:1] + 1e-7])
+    f = np.vstack([g.faces, [[len(g.vertices), 1, 2]]])
+    w = Weld.of(v, f)
+    assert w is not None and w.inverse[-1] == w.inverse[0]
