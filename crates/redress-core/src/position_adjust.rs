@@ -137,41 +137,39 @@ pub fn position_adjust_in(
     // garment that must stretch over an LBS artefact) more passes only cost time.
     let mut history: Vec<f64> = Vec::with_capacity(opt.max_passes.min(1024));
     let (lo, hi) = ((1.0 - opt.compression).max(0.0), 1.0 + opt.threshold);
-    let order = sweep_order(&springs.edges, x.len());
+    let prepared = prepared_springs(springs, weight, lo, hi);
+    let overshoot = (opt.omega - 1.0).clamp(0.0, 0.99);
     for pass in 0..opt.max_passes {
         let mut worst = 0.0f64;
         let mut violations = 0;
-        for &k in &order {
-            let (e, l0) = (springs.edges[k as usize], springs.rest[k as usize]);
-            let (i, j) = (e[0] as usize, e[1] as usize);
+        for s in &prepared {
+            let (i, j) = (s.ends[0] as usize, s.ends[1] as usize);
             let d = x[j] - x[i];
             let l2 = d.length_squared();
-            let (min2, max2) = (lo * lo * l0 * l0, hi * hi * l0 * l0);
-            if l2 <= max2 && l2 >= min2 {
+            if l2 <= s.max2 && l2 >= s.min2 {
                 continue;
             }
-            let (wi, wj) = (weight[i], weight[j]);
-            let wsum = wi + wj;
             let l = l2.sqrt();
-            let target = if l2 > max2 { hi * l0 } else { lo * l0 };
-            let excess = (l - target).abs() / l0;
+            let long = l2 > s.max2;
+            let target = if long { s.longest } else { s.shortest };
+            let excess = (l - target).abs() * s.inv_rest;
             worst = worst.max(excess);
             if excess > opt.tolerance {
                 violations += 1;
             }
-            if wsum <= 0.0 || l <= 0.0 {
+            if !s.movable || l <= 0.0 {
                 continue;
             }
             // Overshoot into the band, never past its middle.
-            let goal = target + (target - l) * (opt.omega - 1.0).clamp(0.0, 0.99);
-            let goal = if l2 > max2 {
-                goal.max(l0)
+            let goal = target + (target - l) * overshoot;
+            let goal = if long {
+                goal.max(s.rest)
             } else {
-                goal.min(l0)
+                goal.min(s.rest)
             };
-            let corr = d * ((l - goal) / (l * wsum));
-            x[i] += corr * wi;
-            x[j] -= corr * wj;
+            let corr = d * ((l - goal) / l);
+            x[i] += corr * s.share[0];
+            x[j] -= corr * s.share[1];
         }
         for (xi, p) in x.iter_mut().zip(planes) {
             if let Some(p) = p {
@@ -202,25 +200,73 @@ pub fn position_adjust_in(
     report
 }
 
+/// A spring as a pass reads it: in [`sweep_order`], with its band and the shares of a
+/// correction its two ends take worked out once per call rather than once per pass.
+struct Prepared {
+    ends: [u32; 2],
+    /// Squared band limits, m².
+    min2: f64,
+    max2: f64,
+    /// Band limits and rest length, metres, and the rest length's inverse.
+    shortest: f64,
+    longest: f64,
+    rest: f64,
+    inv_rest: f64,
+    /// Each end's share of a correction (its weight over the two weights' sum).
+    share: [f64; 2],
+    /// Whether either end may move.
+    movable: bool,
+}
+
+fn prepared_springs(springs: &Springs, weight: &[f64], lo: f64, hi: f64) -> Vec<Prepared> {
+    sweep_order(&springs.edges, weight.len())
+        .into_iter()
+        .map(|k| {
+            let (e, l0) = (springs.edges[k as usize], springs.rest[k as usize]);
+            let (wi, wj) = (weight[e[0] as usize], weight[e[1] as usize]);
+            let wsum = wi + wj;
+            let movable = wsum > 0.0;
+            Prepared {
+                ends: e,
+                min2: lo * lo * l0 * l0,
+                max2: hi * hi * l0 * l0,
+                shortest: lo * l0,
+                longest: hi * l0,
+                rest: l0,
+                inv_rest: 1.0 / l0,
+                share: if movable {
+                    [wi / wsum, wj / wsum]
+                } else {
+                    [0.0; 2]
+                },
+                movable,
+            }
+        })
+        .collect()
+}
+
 /// Springs per block of [`sweep_order`]: a block's end points stay in the L1 cache, and it
 /// holds a few independent groups.
 const SWEEP_CHUNK: usize = 64;
 
 /// The order `(e,)` in which a pass visits the springs `edges` `(e, 2)` of `n` vertices:
-/// block by block of [`SWEEP_CHUNK`] springs in their own order, and within a block grouped
+/// block by block of 64 springs in their own order, and within a block grouped
 /// by a greedy edge colouring, so that no two springs of a group share an end point.
 ///
 /// Sorted edges put the springs of a vertex next to each other, and each correction then
 /// waits on the store of the one before (a chain of square roots and divisions); grouped,
 /// the processor overlaps them. Blocks keep the memory access local: colouring the whole
 /// list at once cut the time of position adjustment by 20% on female_sportsuit01 but not
-/// at all on the larger male_casualsuit03. Measured with blocks, one thread, medians of
-/// 6 × 8 dresses interleaved with the sorted order: position adjustment 18.0 → 14.5 ms
-/// (female_sportsuit01 × fight01) and 21.1 → 17.9 ms (male_casualsuit03 × run01). The
+/// at all on the larger male_casualsuit03. Measured in one process, the variants
+/// interleaved (median of 60 runs of 60 passes from the conformed fight01 / run01 pose,
+/// ms per pass, two runs of the program): female_sportsuit01 (5,236 springs) sorted
+/// 0.085 / 0.097, in this order 0.062 / 0.084, with the springs prepared once per call
+/// as well 0.056 / 0.075; male_casualsuit03 (7,301) 0.099 / 0.102, 0.075 / 0.077, 0.069 / 0.070. The
 /// quality figures of the 20 shared cases moved as from any reordering, a little for the
 /// better (`bench/figures.py`: stretch p99 mean 0.1574 → 0.1568, stretch max median 0.42
-/// → 0.35, crossing edges 2 → 0, cusp mean 0.81% → 0.83%); a stretched strip converges
-/// in 220 passes instead of 216.
+/// → 0.35, crossing edges 2 → 0, cusp mean 0.81% → 0.83%; with the clearance 1e-5 m
+/// larger, 0.1571 → 0.1560, 0.38 → 0.34, 2 → 0, 0.81% → 0.81%); a stretched strip
+/// converges in 220 passes instead of 216.
 pub fn sweep_order(edges: &[[u32; 2]], n: usize) -> Vec<u32> {
     // Colours taken, per vertex, within the current block (a vertex has far fewer than 64
     // springs; past 63 colours the rest share the last one, which is only slower).
