@@ -247,8 +247,9 @@ def _open_edge_count(faces: np.ndarray) -> int:
     """Edges of ``faces (m, 3)`` used by exactly one triangle (0 for a closed mesh)."""
     f = np.asarray(faces, dtype=np.int64)
     e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
-    _, counts = np.unique(e, axis=0, return_counts=True)
-    return int((counts == 1).sum())
+    from .report._mesh import unique_pairs
+
+    return int((unique_pairs(e)[2] == 1).sum())
 
 
 class SequencePlan:

@@ -134,10 +134,15 @@ def _may_have_near_pairs(points: np.ndarray, r: float) -> bool:
     common case, where importing ``scipy.spatial`` for it took 350 ms of every bind.
     """
     cell = 2.0 * r * (1.0 + 1e-6)
-    base = points / cell
+    base = (points - points.min(axis=0)) / cell
+    dims = np.floor(base.max(axis=0)) + 2.0
+    if float(np.prod(dims)) >= 2.0**62:
+        return True  # cells beyond one int64 key: let the pair search decide
+    stride = np.array([dims[1] * dims[2], dims[2], 1.0]).astype(np.int64)
     for shift in np.ndindex(2, 2, 2):
-        keys = np.floor(base + 0.5 * np.asarray(shift)).astype(np.int64)
-        if len(np.unique(keys, axis=0)) < len(keys):
+        keys = np.floor(base + 0.5 * np.asarray(shift)).astype(np.int64) @ stride
+        keys.sort()
+        if (keys[1:] == keys[:-1]).any():
             return True
     return False
 

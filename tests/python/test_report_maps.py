@@ -177,3 +177,15 @@ def test_clearance_colors_diverge_at_zero():
     assert c[3].tolist() == [128, 128, 128]
     marked = mark_pinched(c.astype(np.uint8), [True, False, False, False])
     assert marked[0].tolist() == [255, 0, 255] and (marked[1:] == c[1:]).all()
+
+
+def test_unique_pairs_is_numpys_unique_of_rows() -> None:
+    from redress.report._mesh import unique_pairs
+
+    rng = np.random.default_rng(11)
+    for n, hi in ((1, 3), (60, 8), (5000, 400), (2000, 2**40)):
+        p = rng.integers(0, hi, (n, 2))
+        got = unique_pairs(p)
+        want = np.unique(p, axis=0, return_inverse=True, return_counts=True)
+        for g, w in zip(got, want):
+            np.testing.assert_array_equal(g, np.asarray(w).reshape(g.shape))

@@ -57,6 +57,30 @@ def face_normals(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, n
     return normals, valid
 
 
+def unique_pairs(
+    pairs: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``np.unique(pairs, axis=0, return_inverse=True, return_counts=True)`` for
+    non-negative integer pairs ``(k, 2)``: the same rows in the same (lexicographic) order,
+    through one int64 key per row. ``np.unique(axis=0)`` sorts rows as opaque records:
+    121 ms for the 80,268 half edges of the female body, against a few ms here.
+
+    Returns
+    -------
+    unique : (u, 2) int64
+    inverse : (k,) int64
+    counts : (u,) int64
+    """
+    p = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    base = int(p.max()) + 1 if len(p) else 1
+    if base > 3_000_000_000:  # base² would overflow an int64 key
+        u, inv, cnt = np.unique(p, axis=0, return_inverse=True, return_counts=True)
+        return u, inv.ravel(), cnt
+    keys, inv, cnt = np.unique(p[:, 0] * base + p[:, 1], return_inverse=True,
+                               return_counts=True)
+    return np.stack([keys // base, keys % base], axis=1), inv.ravel(), cnt
+
+
 def interior_edge_faces(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Interior edges (shared by exactly two faces) and the two faces of each.
 
@@ -70,8 +94,7 @@ def interior_edge_faces(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     m = len(faces)
     half = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
     face_of = np.tile(np.arange(m, dtype=np.int64), 3)
-    uniq, inverse, counts = np.unique(half, axis=0, return_inverse=True, return_counts=True)
-    inverse = inverse.ravel()
+    uniq, inverse, counts = unique_pairs(half)
     order = np.argsort(inverse, kind="stable")
     start = np.concatenate([[0], np.cumsum(counts)[:-1]])
     two = np.flatnonzero(counts == 2)

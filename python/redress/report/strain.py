@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from redress.errors import InvalidMeshError, MeshMismatchError
+from redress.report._mesh import unique_pairs
 
 __all__ = ["edge_stretch", "edges", "stretch_summary", "vertex_stretch"]
 
@@ -23,7 +24,7 @@ def edges(faces: np.ndarray) -> np.ndarray:
     """
     f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     half = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-    return np.unique(np.sort(half, axis=1), axis=0)
+    return unique_pairs(np.sort(half, axis=1))[0]
 
 
 def edge_stretch(
