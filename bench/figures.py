@@ -2,7 +2,7 @@
 
 The tool for trying a change: one dress per case with the given options, then the figures
 of :func:`redress.quality.figures_for_vertices` (exact winding-number inside test, the
-pose's self-contact mask) per case and a summary line. About 2–3 minutes on 2 cores.
+pose's self-contact mask) per case and a summary line. About 15 seconds on 2 cores.
 
     .venv/bin/python bench/figures.py                         # defaults
     .venv/bin/python bench/figures.py --options '{"relax_iterations": 0}' --filter fly01
