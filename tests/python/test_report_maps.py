@@ -189,3 +189,12 @@ def test_unique_pairs_is_numpys_unique_of_rows() -> None:
         want = np.unique(p, axis=0, return_inverse=True, return_counts=True)
         for g, w in zip(got, want):
             np.testing.assert_array_equal(g, np.asarray(w).reshape(g.shape))
+
+
+def test_every_name_of_the_report_package_resolves() -> None:
+    """`redress.report` loads its names lazily: each one in `__all__` must reach its module."""
+    import redress.report as report
+
+    for name in report.__all__:
+        assert getattr(report, name) is not None, name
+    assert sorted(report.__all__) == sorted(report._MODULE_OF)
