@@ -47,7 +47,12 @@ impl<'a> WindingTree<'a> {
     /// Build the hierarchy and the node boundaries of `mesh`.
     pub fn new(mesh: &'a TriMesh) -> Self {
         let bvh = Bvh::build(mesh);
-        let nodes = bvh.links.len();
+        // Without triangles the hierarchy is one empty node with no children to read.
+        let nodes = if mesh.faces.is_empty() {
+            0
+        } else {
+            bvh.links.len()
+        };
         let mut chains: Vec<Vec<Chain>> = vec![Vec::new(); nodes];
         let mut size = vec![0u32; nodes];
         let mut capped = vec![false; nodes];
@@ -101,7 +106,7 @@ impl<'a> WindingTree<'a> {
 
     /// Winding number at `p`.
     pub fn winding_number(&self, p: DVec3) -> f64 {
-        if self.bvh.links.is_empty() {
+        if self.mesh.faces.is_empty() {
             return 0.0;
         }
         let mut sum = 0.0;

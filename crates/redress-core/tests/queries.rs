@@ -148,6 +148,10 @@ fn winding_number_hierarchy_matches_brute_force() {
             .all(|&v| half.positions[v as usize].z >= 0.5 - 1e-12)
     });
     assert_winding_matches_brute(&half, &pts, "hemisphere");
+    // No triangle at all: 0, no panic.
+    let mut empty = ball.clone();
+    empty.faces.clear();
+    assert_eq!(winding_numbers(&empty, &pts[..3]), vec![0.0; 3]);
     // A soup of random triangles.
     for seed in 0..3 {
         let mesh = soup(seed, 500);
