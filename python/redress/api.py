@@ -18,7 +18,7 @@ import numpy as np
 
 from . import _core
 from .errors import InvalidMeshError, InvalidOptionError, MeshMismatchError, from_core
-from .io.mesh import MeshData, check_same_triangles, read_mesh
+from .io.mesh import MeshData, check_face_indices, check_same_triangles, read_mesh
 from .weld import Weld
 
 __all__ = [
@@ -58,6 +58,8 @@ def as_mesh(mesh: Any, what: str = "mesh") -> MeshData:
     if f.size and not np.issubdtype(f.dtype, np.integer):
         raise InvalidMeshError(f"{what} faces must be integers, got {f.dtype}")
     f = np.ascontiguousarray(f, dtype=np.int64)
+    # Before any use: the body's winding and the weld index vertices by these faces.
+    check_face_indices(len(v), f, what)
     if data.vertices is v and data.faces is f:
         return data
     return MeshData(v, f, data.texcoords, data.face_texcoords, None, data.path)
@@ -150,6 +152,7 @@ def outward_faces(vertices: np.ndarray, faces: np.ndarray, what: str,
     outside follow the winding); the same array otherwise."""
     if not len(faces):
         return faces
+    check_face_indices(len(vertices), np.asarray(faces), what)
     with np.errstate(all="ignore"):
         vol = signed_volume(vertices, faces)
     if not vol < 0:
@@ -243,9 +246,13 @@ def _expanded(weld: Weld | None, per_merged: np.ndarray) -> np.ndarray:
     return np.asarray(per_merged) if weld is None else weld.expand(per_merged)
 
 
-def _open_edge_count(faces: np.ndarray) -> int:
-    """Edges of ``faces (m, 3)`` used by exactly one triangle (0 for a closed mesh)."""
+def _open_edge_count(faces: np.ndarray, n: int) -> int:
+    """Edges of ``faces (m, 3)`` over ``n`` vertices used by exactly one triangle (0 for a
+    closed mesh, and for faces indexing outside the vertices: the core refuses those by
+    name, and no warning about holes should come before that)."""
     f = np.asarray(faces, dtype=np.int64)
+    if f.size == 0 or f.min() < 0 or f.max() >= n:
+        return 0
     e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
     from .report._mesh import unique_pairs
 
@@ -352,7 +359,7 @@ class Binding:
         # A body split at seams (or an STL soup) is dressed against its merged vertices.
         self._body_weld = Weld.of(body_rest.vertices, body_rest.faces)
         body_faces = body_rest.faces if self._body_weld is None else self._body_weld.faces
-        open_edges = _open_edge_count(body_faces)
+        open_edges = _open_edge_count(body_faces, len(body_rest.vertices))
         if open_edges:
             warnings.warn(
                 f"the rest body is not closed ({open_edges} edges with one triangle): "

@@ -383,3 +383,23 @@ def test_bad_input_found_by_probing_is_refused_by_name(bindings) -> None:
         next(frames)
     with pytest.raises(InvalidOptionError, match="sequence_rounds"):
         next(b.dress_sequence([pose.vertices], sequence_rounds=-1))
+
+
+def test_faces_indexing_past_the_vertices_are_refused_by_name_wherever_given() -> None:
+    """Regression (issue: foundation): a rest body given as arrays with a face index past
+    its vertices raised a bare IndexError from the winding check before the core could
+    name it; so did the posed body of the quality figures."""
+    from redress.quality import figures_for_vertices
+
+    body = redress.read_mesh(DATA / "female" / "rest.obj")
+    g = redress.read_mesh(DATA / "female" / "female_sportsuit01.obj")
+    for bad in (len(body.vertices), 10**6, -3):
+        faces = body.faces.copy()
+        faces[5, 1] = bad
+        with pytest.raises(redress.InvalidMeshError, match="rest body: face 5"):
+            redress.bind(g, (body.vertices, faces))
+    b = redress.bind(g, body)
+    faces = body.faces.copy()
+    faces[9, 0] = len(body.vertices) + 4
+    with pytest.raises(redress.InvalidMeshError, match="face 9"):
+        figures_for_vertices(b.bound_vertices, b, body.vertices, faces)

@@ -87,12 +87,16 @@ def validate_mesh(vertices: np.ndarray, faces: np.ndarray, where: str = "mesh") 
     if bad.any():
         i = int(np.argmax(bad))
         raise InvalidMeshError(f"{where}: vertex {i} is not finite: {vertices[i].tolist()}")
-    out = ((faces < 0) | (faces >= len(vertices))).any(axis=1)
+    check_face_indices(len(vertices), faces, where)
+
+
+def check_face_indices(n: int, faces: np.ndarray, where: str = "mesh") -> None:
+    """Raise :class:`InvalidMeshError` naming the first of ``faces (m, 3)`` with an index
+    outside ``[0, n)``."""
+    out = ((faces < 0) | (faces >= n)).any(axis=1)
     if out.any():
         j = int(np.argmax(out))
-        raise InvalidMeshError(
-            f"{where}: face {j} {faces[j].tolist()} indexes past the {len(vertices)} vertices"
-        )
+        raise InvalidMeshError(f"{where}: face {j} {faces[j].tolist()} indexes past the {n} vertices")
 
 
 # ----------------------------------------------------------------------------- OBJ reading
