@@ -4,7 +4,7 @@ The tool for trying a change to multi-layer dressing, as ``bench/figures.py`` is
 garments: the layered pairs of ``bench/layers.py`` bound once, one dress per pose with the
 given options, then per pose the outer layer's edges through the inner one outside
 self-contact (:func:`layers.crossing_share`) and per layer the figures of
-:func:`redress.quality.figures_for_vertices`; a summary line at the end. About 2 minutes.
+:func:`redress.quality.figures_for_vertices`; a summary line at the end. About 15 seconds.
 
     .venv/bin/python bench/layer_figures.py
     .venv/bin/python bench/layer_figures.py --options '{"relax_iterations": 0}'
