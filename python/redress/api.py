@@ -246,13 +246,9 @@ def _expanded(weld: Weld | None, per_merged: np.ndarray) -> np.ndarray:
     return np.asarray(per_merged) if weld is None else weld.expand(per_merged)
 
 
-def _open_edge_count(faces: np.ndarray, n: int) -> int:
-    """Edges of ``faces (m, 3)`` over ``n`` vertices used by exactly one triangle (0 for a
-    closed mesh, and for faces indexing outside the vertices: the core refuses those by
-    name, and no warning about holes should come before that)."""
+def _open_edge_count(faces: np.ndarray) -> int:
+    """Edges of ``faces (m, 3)`` used by exactly one triangle (0 for a closed mesh)."""
     f = np.asarray(faces, dtype=np.int64)
-    if f.size == 0 or f.min() < 0 or f.max() >= n:
-        return 0
     e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
     from .report._mesh import unique_pairs
 
@@ -359,7 +355,7 @@ class Binding:
         # A body split at seams (or an STL soup) is dressed against its merged vertices.
         self._body_weld = Weld.of(body_rest.vertices, body_rest.faces)
         body_faces = body_rest.faces if self._body_weld is None else self._body_weld.faces
-        open_edges = _open_edge_count(body_faces, len(body_rest.vertices))
+        open_edges = _open_edge_count(body_faces)
         if open_edges:
             warnings.warn(
                 f"the rest body is not closed ({open_edges} edges with one triangle): "

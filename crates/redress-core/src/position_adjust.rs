@@ -261,8 +261,8 @@ const SWEEP_CHUNK: usize = 64;
 /// interleaved (median of 60 runs of 60 passes from the conformed fight01 / run01 pose,
 /// ms per pass, two runs of the program): female_sportsuit01 (5,236 springs) sorted
 /// 0.085 / 0.097, in this order 0.062 / 0.084, with the springs prepared once per call
-/// as well 0.056 / 0.075; male_casualsuit03 (7,301) 0.099 / 0.102, 0.075 / 0.077, 0.069 / 0.070. The
-/// quality figures of the 20 shared cases moved as from any reordering, a little for the
+/// as well 0.056 / 0.075; male_casualsuit03 (7,301) 0.099 / 0.102, 0.075 / 0.077, 0.069 /
+/// 0.070. The quality figures of the 20 shared cases moved as from any reordering, a little for the
 /// better (`bench/figures.py`: stretch p99 mean 0.1574 → 0.1568, stretch max median 0.42
 /// → 0.35, crossing edges 2 → 0, cusp mean 0.81% → 0.83%; with the clearance 1e-5 m
 /// larger, 0.1571 → 0.1560, 0.38 → 0.34, 2 → 0, 0.81% → 0.81%); a stretched strip
@@ -376,8 +376,8 @@ pub(crate) mod tests {
         for (b, block) in order.chunks(SWEEP_CHUNK).enumerate() {
             assert!(block.iter().all(|&k| k as usize / SWEEP_CHUNK == b));
         }
-        // Neighbours in the order share an end point only where a colour group ends, so
-        // far fewer often than in the sorted order.
+        // Neighbours in the order share an end point only where a colour group ends: far
+        // less often than in the sorted order.
         let shared = |o: &[u32]| {
             o.windows(2)
                 .filter(|w| {
