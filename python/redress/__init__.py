@@ -12,6 +12,7 @@ from .errors import (
     RedressError,
 )
 from .io.mesh import MeshData, read_mesh, write_mesh
+from .layers import LayeredBinding, PiecesBinding, bind_layers, bind_pieces
 
 __version__ = "0.1.0"
 
@@ -20,6 +21,8 @@ __all__ = [
     "DressResult",
     "MeshData",
     "MeshLike",
+    "LayeredBinding",
+    "PiecesBinding",
     "InvalidMeshError",
     "InvalidOptionError",
     "MeshFormatError",
@@ -27,6 +30,8 @@ __all__ = [
     "RedressError",
     "as_mesh",
     "bind",
+    "bind_layers",
+    "bind_pieces",
     "dress",
     "drape",
     "position_adjust",

@@ -36,6 +36,18 @@ def test_concentric_cylinders_on_a_bent_tube_do_not_cross() -> None:
     assert r_out.report["layer"]["crossing_inner_edges"] == 0
 
 
+def test_issue_layers_the_api_is_on_the_package_as_the_issue_names_it() -> None:
+    # The issue names `redress.bind_layers([g_inner, ..., g_outer], body_rest)`: it was only
+    # reachable as `redress.layers.bind_layers` (AttributeError on the package).
+    assert redress.bind_layers is bind_layers and redress.bind_pieces is bind_pieces
+    for name in redress.__all__:
+        assert getattr(redress, name) is not None, name
+    (body_v, body_f), inner, outer = tube_layers()
+    layers = redress.bind_layers([inner, outer], (body_v, body_f))
+    assert isinstance(layers, redress.LayeredBinding)
+    assert [r.vertices.shape for r in layers.dress(body_v)] == [inner[0].shape, outer[0].shape]
+
+
 def test_layer_figures_match_a_brute_force_count() -> None:
     # The core counts the layer figures on its own posed surfaces; check them against a
     # fresh test of every edge and vertex, on a dress that leaves many crossings: an outer
