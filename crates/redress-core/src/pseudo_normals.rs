@@ -40,6 +40,38 @@ pub fn edge_neighbours(faces: &[[u32; 3]]) -> Vec<[u32; 3]> {
         .collect()
 }
 
+/// `acos(c)` for `c` in `[-1, 1]` within 2e-8 rad (Abramowitz & Stegun 4.4.46), for the
+/// corner weights: the library `acos` of the body's 80,268 corners was most of what the
+/// normals cost per pose. Measured on the female body in fight01 (scratch program, the two
+/// interleaved, median of 60): one thread 3.48 → 2.18 ms, two threads 1.79 → 1.17 ms; the
+/// vertex normals differ by at most 1.2e-7, far below what the sign test resolves (a point
+/// that close to the surface is within the clearance anyway).
+#[inline]
+fn corner_angle(c: f64) -> f64 {
+    const A: [f64; 8] = [
+        1.570_796_305_0,
+        -0.214_598_801_6,
+        0.088_978_987_4,
+        -0.050_174_304_6,
+        0.030_891_881_0,
+        -0.017_088_125_6,
+        0.006_670_090_1,
+        -0.001_262_491_1,
+    ];
+    let x = c.abs();
+    // Estrin's scheme: half the dependent steps of Horner's (the loop is latency-bound).
+    let (x2, x4) = (x * x, x * x * x * x);
+    let p = (A[0] + A[1] * x)
+        + x2 * (A[2] + A[3] * x)
+        + x4 * ((A[4] + A[5] * x) + x2 * (A[6] + A[7] * x));
+    let r = (1.0 - x).max(0.0).sqrt() * p;
+    if c < 0.0 {
+        std::f64::consts::PI - r
+    } else {
+        r
+    }
+}
+
 impl PseudoNormals {
     /// The pseudo-normal of edge `k` (corner `k` to `k + 1`) of triangle `t`: the mean of
     /// the two face normals, `t`'s own on a border; `neighbours` from [`edge_neighbours`].
@@ -82,7 +114,7 @@ impl PseudoNormals {
                     let (a, b) = (e[k], -e[(k + 2) % 3]);
                     let l = len[k] * len[(k + 2) % 3];
                     w[k] = if l > 0.0 {
-                        (a.dot(b) / l).clamp(-1.0, 1.0).acos()
+                        corner_angle((a.dot(b) / l).clamp(-1.0, 1.0))
                     } else {
                         0.0
                     };
@@ -97,6 +129,19 @@ impl PseudoNormals {
         }
         for v in &mut self.vertex {
             *v = v.normalize_or_zero();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn corner_angle_is_acos_within_its_bound() {
+        for k in 0..=200_000 {
+            let c = -1.0 + 2.0 * k as f64 / 200_000.0;
+            assert!((corner_angle(c) - c.acos()).abs() < 2.5e-8, "{c}");
         }
     }
 }

@@ -3,7 +3,7 @@ mod common;
 
 use common::*;
 use redress_core::bvh::traverse::segment_triangle;
-use redress_core::bvh::Bvh;
+use redress_core::bvh::{Aabb, Box32, Bvh};
 use redress_core::mesh::TriMesh;
 use redress_core::point_triangle::closest_point_on_triangle;
 use redress_core::winding_number::{winding_numbers, winding_numbers_brute};
@@ -31,6 +31,51 @@ fn closest_point_matches_brute_force_on_random_meshes() {
                 "seed {seed} point {k}"
             );
             assert!(((hit.point - p).length_squared() - hit.sq_dist).abs() < 1e-12);
+        }
+    }
+}
+
+#[test]
+fn a_single_precision_box_around_holds_its_double_precision_box() {
+    // Every box the searches prune with must contain its triangles exactly: on both sides
+    // of zero, near zero, at the coordinate limit, and for values just off f32 steps.
+    let mut values = vec![0.0, 1e-300, -1e-300, 1e-38, 1e6, -1e6, 0.1, -0.1, 1.0 / 3.0];
+    values.extend(
+        random_points(7, 2000, -2.0, 2.0)
+            .iter()
+            .flat_map(|p| p.to_array()),
+    );
+    values.extend((1..200).map(|k| (k as f32) as f64 + 1e-9 * k as f64));
+    for pair in values.chunks(2) {
+        let (a, b) = (pair[0], *pair.get(1).unwrap_or(&pair[0]));
+        let bx = Aabb {
+            min: DVec3::splat(a.min(b)),
+            max: DVec3::splat(a.max(b)),
+        };
+        let r = Box32::around(&bx);
+        for k in 0..3 {
+            assert!(
+                (r.min[k] as f64) <= bx.min[k] && (r.max[k] as f64) >= bx.max[k],
+                "{bx:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn triangle_boxes_follow_a_refit() {
+    let mut mesh = sphere(DVec3::ZERO, 1.0, 8, 12);
+    let mut bvh = Bvh::build(&mesh);
+    for p in &mut mesh.positions {
+        *p = DVec3::new(p.x * 2.0 + 0.3, p.y - p.z * 0.5, p.z * p.z);
+    }
+    bvh.refit(&mesh);
+    for (k, &t) in bvh.prims.iter().enumerate() {
+        let b = bvh.prim_boxes[k];
+        for p in mesh.corners(t as usize) {
+            for a in 0..3 {
+                assert!((b.min[a] as f64) <= p[a] && (b.max[a] as f64) >= p[a]);
+            }
         }
     }
 }

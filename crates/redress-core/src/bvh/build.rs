@@ -27,6 +27,10 @@ impl Bvh {
         Bvh {
             boxes: nodes.iter().map(|(b, _)| Box32::outward(b)).collect(),
             links: nodes.into_iter().map(|(_, l)| l).collect(),
+            prim_boxes: prims
+                .iter()
+                .map(|&t| Box32::around(&boxes[t as usize]))
+                .collect(),
             prims,
         }
     }

@@ -85,6 +85,25 @@ impl Box32 {
         }
     }
 
+    /// A single-precision box around `b`, a little larger than [`Box32::outward`]'s (by
+    /// about two units in the last place) but made without branches: refitting makes one
+    /// per body triangle per pose. Refit of the female body (26,756 triangles, one thread,
+    /// median of 100): 0.83 ms with `outward` per leaf before the triangles had boxes,
+    /// 2.05 ms with `outward` per triangle, 0.30 ms with this per triangle.
+    #[inline]
+    pub fn around(b: &Aabb) -> Box32 {
+        // Rounding to nearest errs by at most 2^-24 of the value (or a denormal step); the
+        // margin below is four times that, and the subtraction's own rounding cannot undo it.
+        const REL: f32 = 2.4e-7;
+        const ABS: f32 = 1e-30;
+        let lo = b.min.as_vec3().to_vec3a();
+        let hi = b.max.as_vec3().to_vec3a();
+        Box32 {
+            min: lo - lo.abs() * REL - Vec3A::splat(ABS),
+            max: hi + hi.abs() * REL + Vec3A::splat(ABS),
+        }
+    }
+
     /// Union of two boxes (exact in single precision).
     #[inline]
     pub fn union(&self, o: &Box32) -> Box32 {
@@ -122,4 +141,9 @@ pub struct Bvh {
     pub links: Vec<Link>,
     /// Triangle indices in leaf order.
     pub prims: Vec<u32>,
+    /// Each triangle's own box, in leaf order (`prim_boxes[k]` bounds `prims[k]`): a leaf
+    /// test skips the triangles whose box lies beyond the search bound before the exact
+    /// test (the closest-point search's exact triangle tests halve, 8.8 → 4.2 a query on
+    /// female_sportsuit01 × fight01; see [`Bvh::closest_point`]).
+    pub prim_boxes: Vec<Box32>,
 }

@@ -83,10 +83,12 @@ impl Bvh {
             let link = self.links[i];
             if link.count > 0 {
                 let s = link.start_or_right as usize;
-                for &t in &self.prims[s..s + link.count as usize] {
-                    test(t, &mut best);
+                for k in s..s + link.count as usize {
+                    if self.prim_boxes[k].sq_distance(p32) <= bound {
+                        test(self.prims[k], &mut best);
+                        bound = prune_bound(best.sq_dist, slack);
+                    }
                 }
-                bound = prune_bound(best.sq_dist, slack);
             } else {
                 let (l, r) = (i + 1, link.start_or_right as usize);
                 let dl = self.boxes[l].sq_distance(p32);
@@ -158,7 +160,11 @@ impl Bvh {
             let link = self.links[i as usize];
             if link.count > 0 {
                 let s = link.start_or_right as usize;
-                for &t in &self.prims[s..s + link.count as usize] {
+                for k in s..s + link.count as usize {
+                    if !seg.hits(&self.prim_boxes[k]) {
+                        continue;
+                    }
+                    let t = self.prims[k];
                     let [p0, p1, p2] = mesh.corners(t as usize);
                     if let Some(s) = segment_triangle(a, d, p0, p1, p2) {
                         if !f(s, t) {
