@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 
 STAGES = ("conform", "position_adjust", "recovery", "drape", "relax", "total")
-METHODS = ("redress", "skinning_transfer", "makehuman_lbs", "paper_reference")
+METHODS = ("redress", "skinning_transfer", "makehuman_lbs", "paper_reference",
+           "redress_paper_steps")
 
 
 def _f(x, digits: int = 1) -> str:
@@ -147,7 +148,10 @@ Stage times are redress's own in-process timers (`DressResult.timings_ms`).
 
 Time per pose: redress = full dress (conform, position adjustment, recovery, drape);
 SkinningTransfer = one LBS evaluation after the one-off weight transfer; PaperReference =
-plain numpy/scipy reading of Zhong 2008; MakeHuman LBS is read from the shared assets (quality
+plain numpy/scipy reading of Zhong 2008; redress_paper_steps = `Binding.dress` running the
+reference's own per-pose steps (`bench/peers/compare.py` `PAPER_STEPS`: conform, then 4 × (3
+adjustment passes, vertex recovery), one thread), timed interleaved with the reference: the
+like-for-like speed ratio; MakeHuman LBS is read from the shared assets (quality
 only). "× skinning" is the method's time over the skinning peer's. Inside counts garment
 vertices inside the posed body (winding number > 0.5) outside the self-contact zone; crossing
 edges are garment edges crossing the body surface outside that zone.

@@ -47,6 +47,16 @@ def acceptance(res: dict) -> list[dict]:
                     "measured": "median total " + ", ".join(f"{p} {m:.1f} ms"
                                                             for p, m in meds.items()),
                     "met": worst <= 5.0})
+    ratios = [row["paper_reference"]["pose_ms"]["median"]
+              / row["redress_paper_steps"]["pose_ms"]["median"]
+              for rows in res["peers"].values() for row in rows.values()
+              if "redress_paper_steps" in row]
+    if ratios:
+        out.append({"target": "Binding.dress ≥ 10× faster than the plain numpy/scipy reference "
+                              "running the same per-pose steps (one thread)",
+                    "measured": f"{min(ratios):.1f}–{max(ratios):.1f}× (median "
+                                f"{sorted(ratios)[len(ratios) // 2]:.1f}×, {len(ratios)} cases)",
+                    "met": min(ratios) >= 10.0})
     sc = res["scaling"]
     near = [r for r in sc["garment_series"] if "error" not in r
             and 50_000 <= r["garment_vertices"] <= 200_000]

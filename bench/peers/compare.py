@@ -15,6 +15,16 @@ from common import Case, load, quality, summary, timed_ms  # noqa: E402
 from redress.reference import PaperReference, SkinningTransfer  # noqa: E402
 
 
+#: ``Binding.dress`` options that make redress run the per-pose steps PaperReference runs
+#: (conform; 3 position-adjustment passes and a vertex recovery, 4 times; no edge recovery,
+#: untangling, drape, relaxation, cusp smoothing or stretch cap), for the like-for-like
+#: speed comparison of the foundation issue ("at least 10x faster than a plain numpy/scipy
+#: implementation of the same per-pose steps"). One thread, as the reference has.
+PAPER_STEPS = {"rounds": 4, "adjust_passes": 3, "edge_recovery": False, "untangle_iterations": 0,
+               "drape_steps": 0, "relax_iterations": 0, "cusp_steps": 0, "stretch_cap": 0.0,
+               "threads": 1}
+
+
 def compare_garment(group: list[Case], binding, dressed: dict, runs: int) -> dict:
     """Peers for one garment's cases; ``dressed`` maps pose -> redress DressResult.
 
@@ -36,13 +46,21 @@ def compare_garment(group: list[Case], binding, dressed: dict, runs: int) -> dic
         res = dressed[case.pose]
         row = {"redress": {"quality": quality(res.vertices, binding, pv, bf, mask,
                                               res.pinched)}}
-        t, x = [], None
-        for _ in range(runs):
+        t, t_steps, x, steps = [], [], None, None
+        binding.dress(pv, **PAPER_STEPS)  # warm-up
+        for _ in range(runs):  # the two interleaved, so both see the same machine load
             ms, x = timed_ms(lambda pv=pv: paper.dress(pv))
             t.append(ms)
+            ms, steps = timed_ms(lambda pv=pv: binding.dress(pv, **PAPER_STEPS))
+            t_steps.append(ms)
         row["paper_reference"] = {"bind_ms": bind_paper, "pose_ms": summary(t),
                                   "stages_ms": dict(paper.timings_ms),
                                   "quality": quality(x, binding, pv, bf, mask)}
+        row["redress_paper_steps"] = {"bind_ms": None, "pose_ms": summary(t_steps),
+                                      "stages_ms": dict(steps.timings_ms),
+                                      "options": dict(PAPER_STEPS),
+                                      "quality": quality(steps.vertices, binding, pv, bf, mask,
+                                                         steps.pinched)}
         if st is not None:
             mats = np.load(case.path("matrices"))["skin_matrices"]
             t = []
