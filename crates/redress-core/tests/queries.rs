@@ -36,6 +36,40 @@ fn closest_point_matches_brute_force_on_random_meshes() {
 }
 
 #[test]
+fn small_meshes_from_one_leaf_to_a_few_wide_nodes_answer_as_brute_force() {
+    // The four-wide view collapses the binary nodes: a root that is itself a leaf (one to
+    // four triangles), a root with fewer than four children, and a few levels.
+    for m in [1, 2, 3, 4, 5, 7, 9, 17, 33] {
+        let mesh = soup(m as u64, m);
+        let bvh = Bvh::build(&mesh);
+        let pts = random_points(m as u64 + 100, 50, -0.3, 1.3);
+        for (k, &p) in pts.iter().enumerate() {
+            let brute = (0..m)
+                .map(|t| {
+                    let [a, b, c] = mesh.corners(t);
+                    (closest_point_on_triangle(p, a, b, c).0 - p).length_squared()
+                })
+                .fold(f64::INFINITY, f64::min);
+            let hit = bvh.closest_point(&mesh, p, None);
+            assert!(
+                (hit.sq_dist - brute).abs() <= 1e-12 * (1.0 + brute),
+                "m {m} point {k}"
+            );
+            let q = pts[(k + 1) % pts.len()];
+            let mut hits = Vec::new();
+            bvh.segment_hits(&mesh, p, q, &mut hits);
+            let crossings = (0..m)
+                .filter(|&t| {
+                    let [a, b, c] = mesh.corners(t);
+                    segment_triangle(p, q - p, a, b, c).is_some()
+                })
+                .count();
+            assert_eq!(hits.len(), crossings, "m {m} segment {k}");
+        }
+    }
+}
+
+#[test]
 fn a_single_precision_box_around_holds_its_double_precision_box() {
     // Every box the searches prune with must contain its triangles exactly: on both sides
     // of zero, near zero, at the coordinate limit, and for values just off f32 steps.

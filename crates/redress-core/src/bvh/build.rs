@@ -1,5 +1,6 @@
 //! Top-down construction by binned surface-area heuristic over triangle centroids.
 
+use super::wide::Wide;
 use super::{Aabb, Box32, Bvh, Link};
 use crate::mesh::TriMesh;
 use glam::DVec3;
@@ -24,7 +25,7 @@ impl Bvh {
         let mut prims: Vec<u32> = (0..m as u32).collect();
         let mut nodes = Vec::with_capacity(2 * m / LEAF_SIZE + 1);
         build_node(&boxes, &centroids, &mut prims, 0, m, &mut nodes);
-        Bvh {
+        let mut bvh = Bvh {
             boxes: nodes.iter().map(|(b, _)| Box32::outward(b)).collect(),
             links: nodes.into_iter().map(|(_, l)| l).collect(),
             prim_boxes: prims
@@ -32,7 +33,10 @@ impl Bvh {
                 .map(|&t| Box32::around(&boxes[t as usize]))
                 .collect(),
             prims,
-        }
+            wide: Wide::default(),
+        };
+        bvh.wide = Wide::new(&bvh);
+        bvh
     }
 }
 

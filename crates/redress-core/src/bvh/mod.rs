@@ -6,6 +6,7 @@
 pub mod build;
 pub mod refit;
 pub mod traverse;
+pub mod wide;
 
 use glam::{DVec3, Vec3A};
 
@@ -61,6 +62,12 @@ pub struct Box32 {
 }
 
 impl Box32 {
+    /// The empty box (inverted, infinitely far from every point).
+    pub const EMPTY: Box32 = Box32 {
+        min: Vec3A::INFINITY,
+        max: Vec3A::NEG_INFINITY,
+    };
+
     /// The smallest single-precision box that contains `b`.
     pub fn outward(b: &Aabb) -> Box32 {
         let down = |x: f64| {
@@ -146,4 +153,6 @@ pub struct Bvh {
     /// test (the closest-point search's exact triangle tests halve, 8.8 → 4.2 a query on
     /// female_sportsuit01 × fight01; see [`Bvh::closest_point`]).
     pub prim_boxes: Vec<Box32>,
+    /// The same nodes four-wide, for closest-point searches ([`wide::Wide`]).
+    pub wide: wide::Wide,
 }

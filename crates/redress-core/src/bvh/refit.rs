@@ -29,5 +29,9 @@ impl Bvh {
                 self.boxes[i + 1].union(&self.boxes[link.start_or_right as usize])
             };
         }
+        // Moved out and back so the wide view can read the binary boxes it copies.
+        let mut wide = std::mem::take(&mut self.wide);
+        wide.refit(self);
+        self.wide = wide;
     }
 }

@@ -1,9 +1,10 @@
 //! Queries: the closest point on the mesh to a point, and every crossing of a segment.
 
+use super::wide::{EMPTY, LEAF};
 use super::{Box32, Bvh};
 use crate::mesh::TriMesh;
 use crate::point_triangle::{closest_point_on_triangle, Feature};
-use glam::{DVec3, Vec3A};
+use glam::{DVec3, Vec3A, Vec4};
 
 /// The point `p` in single precision and the absolute slack (metres) that covers its
 /// rounding and the single-precision box arithmetic, so that box tests stay conservative.
@@ -72,16 +73,19 @@ impl Bvh {
         }
         let (p32, slack) = single(p);
         let mut bound = prune_bound(best.sq_dist, slack);
-        let mut stack: [u32; 64] = [0; 64];
-        let mut sp = 1usize;
+        let ps = [Vec4::splat(p32.x), Vec4::splat(p32.y), Vec4::splat(p32.z)];
+        let wide = &self.wide;
+        // Entries: a wide node or `LEAF | binary leaf`, with the squared distance to its box.
+        let mut stack: [(u32, f32); 128] = [(0, 0.0); 128];
+        let mut sp = usize::from(!wide.child.is_empty());
         while sp > 0 {
             sp -= 1;
-            let i = stack[sp] as usize;
-            if self.boxes[i].sq_distance(p32) > bound {
+            let (node, d) = stack[sp];
+            if d > bound {
                 continue;
             }
-            let link = self.links[i];
-            if link.count > 0 {
+            if node & LEAF != 0 {
+                let link = self.links[(node & !LEAF) as usize];
                 let s = link.start_or_right as usize;
                 for k in s..s + link.count as usize {
                     if self.prim_boxes[k].sq_distance(p32) <= bound {
@@ -89,18 +93,28 @@ impl Bvh {
                         bound = prune_bound(best.sq_dist, slack);
                     }
                 }
-            } else {
-                let (l, r) = (i + 1, link.start_or_right as usize);
-                let dl = self.boxes[l].sq_distance(p32);
-                let dr = self.boxes[r].sq_distance(p32);
-                // Push the far child first so the near one is searched first.
-                let (near, far, dfar) = if dl <= dr { (l, r, dr) } else { (r, l, dl) };
-                if dfar <= bound && sp < 63 {
-                    stack[sp] = far as u32;
-                    sp += 1;
+                continue;
+            }
+            let n = node as usize;
+            let dist = wide.sq_distances(n, &ps);
+            // The children within the bound, pushed farthest first so the nearest is
+            // searched first (and tightens the bound for the others).
+            let mut near: [(f32, u32); 4] = [(0.0, 0); 4];
+            let mut m = 0;
+            for (&c, &dc) in wide.child[n].iter().zip(&dist) {
+                if c != EMPTY && dc <= bound {
+                    let mut j = m;
+                    while j > 0 && near[j - 1].0 < dc {
+                        near[j] = near[j - 1];
+                        j -= 1;
+                    }
+                    near[j] = (dc, c);
+                    m += 1;
                 }
-                if sp < 64 {
-                    stack[sp] = near as u32;
+            }
+            for &(dc, c) in &near[..m] {
+                if sp < stack.len() {
+                    stack[sp] = (c, dc);
                     sp += 1;
                 }
             }
@@ -149,16 +163,16 @@ impl Bvh {
         let (a32, slack_a) = single(a);
         let (b32, slack_b) = single(b);
         let seg = SlabRay::new(a32, b32, slack_a.max(slack_b) as f32);
-        let mut stack: [u32; 64] = [0; 64];
-        let mut sp = 1usize;
+        let wide = &self.wide;
+        let lanes = seg.lanes();
+        // Entries: a wide node or `LEAF | binary leaf` whose box the segment touches.
+        let mut stack: [u32; 128] = [0; 128];
+        let mut sp = usize::from(!wide.child.is_empty());
         while sp > 0 {
             sp -= 1;
-            let i = stack[sp];
-            if !seg.hits(&self.boxes[i as usize]) {
-                continue;
-            }
-            let link = self.links[i as usize];
-            if link.count > 0 {
+            let node = stack[sp];
+            if node & LEAF != 0 {
+                let link = self.links[(node & !LEAF) as usize];
                 let s = link.start_or_right as usize;
                 for k in s..s + link.count as usize {
                     if !seg.hits(&self.prim_boxes[k]) {
@@ -172,10 +186,15 @@ impl Bvh {
                         }
                     }
                 }
-            } else if sp < 63 {
-                stack[sp] = i + 1;
-                stack[sp + 1] = link.start_or_right;
-                sp += 2;
+                continue;
+            }
+            let n = node as usize;
+            let hit = lanes.hits(&wide.lo[n], &wide.hi[n]);
+            for (&c, &h) in wide.child[n].iter().zip(&hit) {
+                if h && c != EMPTY && sp < stack.len() {
+                    stack[sp] = c;
+                    sp += 1;
+                }
             }
         }
     }
@@ -201,6 +220,16 @@ impl SlabRay {
         }
     }
 
+    /// The segment splatted for four boxes at a time.
+    fn lanes(&self) -> SlabLanes {
+        let splat = |v: Vec3A| [Vec4::splat(v.x), Vec4::splat(v.y), Vec4::splat(v.z)];
+        SlabLanes {
+            a: splat(self.a),
+            inv: splat(self.inv),
+            slack: Vec4::splat(self.slack.x),
+        }
+    }
+
     #[inline]
     fn hits(&self, b: &Box32) -> bool {
         let t1 = (b.min - self.slack - self.a) * self.inv;
@@ -208,6 +237,31 @@ impl SlabRay {
         let lo = t1.min(t2).max_element().max(0.0);
         let hi = t1.max(t2).min_element().min(1.0);
         lo <= hi
+    }
+}
+
+/// [`SlabRay`] against four boxes at once (lanes of a [`super::wide::Wide`] node).
+struct SlabLanes {
+    a: [Vec4; 3],
+    inv: [Vec4; 3],
+    slack: Vec4,
+}
+
+impl SlabLanes {
+    /// Which of the four boxes `[x, y, z]` corners `lo`, `hi` the segment touches (an
+    /// empty lane's inverted infinite box reads as touched: callers skip empty slots).
+    #[inline]
+    fn hits(&self, lo: &[Vec4; 3], hi: &[Vec4; 3]) -> [bool; 4] {
+        let mut t_lo = Vec4::ZERO;
+        let mut t_hi = Vec4::ONE;
+        for k in 0..3 {
+            let t1 = (lo[k] - self.slack - self.a[k]) * self.inv[k];
+            let t2 = (hi[k] + self.slack - self.a[k]) * self.inv[k];
+            t_lo = t_lo.max(t1.min(t2));
+            t_hi = t_hi.min(t1.max(t2));
+        }
+        let m = t_lo.cmple(t_hi);
+        [m.test(0), m.test(1), m.test(2), m.test(3)]
     }
 }
 
