@@ -14,7 +14,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from common import Case, load, quality, summary, timed_ms  # noqa: E402
 from redress.reference import PaperReference, SkinningTransfer  # noqa: E402
 
-
 #: ``Binding.dress`` options that make redress run the per-pose steps PaperReference runs
 #: (conform; 3 position-adjustment passes and a vertex recovery, 4 times; no edge recovery,
 #: untangling, drape, relaxation, cusp smoothing or stretch cap), for the like-for-like
