@@ -9,6 +9,16 @@ use redress_core::point_triangle::closest_point_on_triangle;
 use redress_core::winding_number::{winding_numbers, winding_numbers_brute};
 use redress_core::DVec3;
 
+/// The squared distance from `p` to the closest triangle of `mesh`, by a loop over all.
+fn brute_sq_distance(mesh: &TriMesh, p: DVec3) -> f64 {
+    (0..mesh.faces.len())
+        .map(|t| {
+            let [a, b, c] = mesh.corners(t);
+            (closest_point_on_triangle(p, a, b, c).0 - p).length_squared()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
 #[test]
 fn closest_point_matches_brute_force_on_random_meshes() {
     for seed in 0..3 {
@@ -18,12 +28,7 @@ fn closest_point_matches_brute_force_on_random_meshes() {
             .into_iter()
             .enumerate()
         {
-            let brute = (0..mesh.faces.len())
-                .map(|t| {
-                    let [a, b, c] = mesh.corners(t);
-                    (closest_point_on_triangle(p, a, b, c).0 - p).length_squared()
-                })
-                .fold(f64::INFINITY, f64::min);
+            let brute = brute_sq_distance(&mesh, p);
             let hint = Some((k * 7 % mesh.faces.len()) as u32);
             let hit = bvh.closest_point(&mesh, p, hint);
             assert!(
@@ -44,12 +49,7 @@ fn small_meshes_from_one_leaf_to_a_few_wide_nodes_answer_as_brute_force() {
         let bvh = Bvh::build(&mesh);
         let pts = random_points(m as u64 + 100, 50, -0.3, 1.3);
         for (k, &p) in pts.iter().enumerate() {
-            let brute = (0..m)
-                .map(|t| {
-                    let [a, b, c] = mesh.corners(t);
-                    (closest_point_on_triangle(p, a, b, c).0 - p).length_squared()
-                })
-                .fold(f64::INFINITY, f64::min);
+            let brute = brute_sq_distance(&mesh, p);
             let hit = bvh.closest_point(&mesh, p, None);
             assert!(
                 (hit.sq_dist - brute).abs() <= 1e-12 * (1.0 + brute),
@@ -97,13 +97,14 @@ fn a_single_precision_box_around_holds_its_double_precision_box() {
 }
 
 #[test]
-fn triangle_boxes_follow_a_refit() {
-    let mut mesh = sphere(DVec3::ZERO, 1.0, 8, 12);
+fn refit_keeps_queries_exact_after_a_deformation() {
+    let mut mesh = sphere(DVec3::ZERO, 1.0, 16, 24);
     let mut bvh = Bvh::build(&mesh);
     for p in &mut mesh.positions {
-        *p = DVec3::new(p.x * 2.0 + 0.3, p.y - p.z * 0.5, p.z * p.z);
+        *p = DVec3::new(p.x * 1.5 + 0.3 * p.y * p.y, p.y * 0.7, p.z + 0.2 * p.x);
     }
     bvh.refit(&mesh);
+    // Each triangle's own box follows it (the searches prune with them).
     for (k, &t) in bvh.prims.iter().enumerate() {
         let b = bvh.prim_boxes[k];
         for p in mesh.corners(t as usize) {
@@ -112,23 +113,8 @@ fn triangle_boxes_follow_a_refit() {
             }
         }
     }
-}
-
-#[test]
-fn refit_keeps_queries_exact_after_a_deformation() {
-    let mut mesh = sphere(DVec3::ZERO, 1.0, 16, 24);
-    let mut bvh = Bvh::build(&mesh);
-    for p in &mut mesh.positions {
-        *p = DVec3::new(p.x * 1.5 + 0.3 * p.y * p.y, p.y * 0.7, p.z + 0.2 * p.x);
-    }
-    bvh.refit(&mesh);
     for p in random_points(3, 200, -2.0, 2.0) {
-        let brute = (0..mesh.faces.len())
-            .map(|t| {
-                let [a, b, c] = mesh.corners(t);
-                (closest_point_on_triangle(p, a, b, c).0 - p).length_squared()
-            })
-            .fold(f64::INFINITY, f64::min);
+        let brute = brute_sq_distance(&mesh, p);
         assert!((bvh.closest_point(&mesh, p, None).sq_dist - brute).abs() < 1e-12);
     }
 }

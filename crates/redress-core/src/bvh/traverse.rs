@@ -76,6 +76,8 @@ impl Bvh {
         let ps = [Vec4::splat(p32.x), Vec4::splat(p32.y), Vec4::splat(p32.z)];
         let wide = &self.wide;
         // Entries: a wide node or `LEAF | binary leaf`, with the squared distance to its box.
+        // A pop pushes at most four, so the stack holds 3 per wide level plus one: 128 is
+        // 42 wide levels, far deeper than the SAH tree of any mesh this handles.
         let mut stack: [(u32, f32); 128] = [(0, 0.0); 128];
         let mut sp = usize::from(!wide.child.is_empty());
         while sp > 0 {
