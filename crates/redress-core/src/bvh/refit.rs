@@ -24,7 +24,7 @@ impl Bvh {
                     *pb = Box32::around(&b);
                     leaf = Some(leaf.map_or(*pb, |l| l.union(pb)));
                 }
-                leaf.unwrap_or_else(|| Box32::outward(&Aabb::EMPTY))
+                leaf.unwrap_or(Box32::EMPTY)
             } else {
                 self.boxes[i + 1].union(&self.boxes[link.start_or_right as usize])
             };
