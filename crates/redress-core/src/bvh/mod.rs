@@ -151,8 +151,8 @@ pub struct Bvh {
     /// Each triangle's own box, in leaf order (`prim_boxes[k]` bounds `prims[k]`): a leaf
     /// test skips the triangles whose box lies beyond the search bound before the exact
     /// test (the closest-point search's exact triangle tests halve, 8.8 → 4.2 a query on
-    /// female_sportsuit01 × fight01; see [`Bvh::closest_point`]).
+    /// female_sportsuit01 × fight01; the segment search slab-tests them likewise).
     pub prim_boxes: Vec<Box32>,
-    /// The same nodes four-wide, for closest-point searches ([`wide::Wide`]).
+    /// The same nodes four-wide, for closest-point and segment searches ([`wide::Wide`]).
     pub wide: wide::Wide,
 }

@@ -12,7 +12,7 @@ impl Bvh {
             self.boxes[i] = if link.count > 0 {
                 let s = link.start_or_right as usize;
                 let range = s..s + link.count as usize;
-                let mut leaf: Option<Box32> = None;
+                let mut leaf = Box32::EMPTY;
                 for (&t, pb) in self.prims[range.clone()]
                     .iter()
                     .zip(&mut self.prim_boxes[range])
@@ -22,16 +22,13 @@ impl Bvh {
                         b.grow(p);
                     }
                     *pb = Box32::around(&b);
-                    leaf = Some(leaf.map_or(*pb, |l| l.union(pb)));
+                    leaf = leaf.union(pb);
                 }
-                leaf.unwrap_or(Box32::EMPTY)
+                leaf
             } else {
                 self.boxes[i + 1].union(&self.boxes[link.start_or_right as usize])
             };
         }
-        // Moved out and back so the wide view can read the binary boxes it copies.
-        let mut wide = std::mem::take(&mut self.wide);
-        wide.refit(self);
-        self.wide = wide;
+        self.wide.refit(&self.boxes);
     }
 }

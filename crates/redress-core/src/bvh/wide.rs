@@ -1,10 +1,11 @@
-//! A four-wide view of the hierarchy for closest-point searches: each node holds the boxes
-//! of up to four children side by side, so one set of SIMD lanes measures the distance to
-//! all four at once and the search descends half as many levels.
+//! A four-wide view of the hierarchy for closest-point and segment searches: each node
+//! holds the boxes of up to four children side by side, so one set of SIMD lanes measures
+//! the distance to (or slab-tests) all four at once and a search descends half as many
+//! levels.
 //!
-//! The binary hierarchy stays the source of truth (segment and winding-number queries walk
-//! it, and its leaves hold the triangles): every wide child is a binary node, and a refit
-//! copies the binary boxes over ([`Wide::refit`]).
+//! The binary hierarchy stays the source of truth (the winding number walks it, and its
+//! leaves hold the triangles): every wide child is a binary node, and a refit copies the
+//! binary boxes over ([`Wide::refit`]).
 
 use super::{Box32, Bvh};
 use glam::Vec4;
@@ -33,7 +34,7 @@ impl Wide {
         let mut w = Wide::default();
         if !bvh.links.is_empty() {
             w.collapse(bvh, 0);
-            w.refit(bvh);
+            w.refit(&bvh.boxes);
         }
         w
     }
@@ -81,16 +82,16 @@ impl Wide {
         index as u32
     }
 
-    /// Copy the binary hierarchy's current boxes into the wide nodes.
-    pub fn refit(&mut self, bvh: &Bvh) {
+    /// Copy the binary hierarchy's current node boxes `boxes` into the wide nodes.
+    pub fn refit(&mut self, boxes: &[Box32]) {
         for ((lo, hi), src) in self.lo.iter_mut().zip(&mut self.hi).zip(&self.source) {
-            let mut boxes = [Box32::EMPTY; 4];
-            for (b, &s) in boxes.iter_mut().zip(src) {
+            let mut four = [Box32::EMPTY; 4];
+            for (b, &s) in four.iter_mut().zip(src) {
                 if s != EMPTY {
-                    *b = bvh.boxes[s as usize];
+                    *b = boxes[s as usize];
                 }
             }
-            (*lo, *hi) = lanes(&boxes);
+            (*lo, *hi) = lanes(&four);
         }
     }
 
@@ -98,25 +99,21 @@ impl Wide {
     /// children, in single precision (infinite for an empty slot).
     #[inline]
     pub fn sq_distances(&self, n: usize, p: &[Vec4; 3]) -> [f32; 4] {
-        sq_distances(&self.lo[n], &self.hi[n], p)
+        let (lo, hi) = (&self.lo[n], &self.hi[n]);
+        let mut d2 = Vec4::ZERO;
+        for a in 0..3 {
+            let d = (lo[a] - p[a]).max(p[a] - hi[a]).max(Vec4::ZERO);
+            d2 += d * d;
+        }
+        d2.to_array()
     }
-}
-
-#[inline]
-fn sq_distances(lo: &[Vec4; 3], hi: &[Vec4; 3], p: &[Vec4; 3]) -> [f32; 4] {
-    let mut d2 = Vec4::ZERO;
-    for a in 0..3 {
-        let d = (lo[a] - p[a]).max(p[a] - hi[a]).max(Vec4::ZERO);
-        d2 += d * d;
-    }
-    d2.to_array()
 }
 
 /// Four boxes side by side: `(lower [x, y, z], upper [x, y, z])`.
-fn lanes(boxes: &[Box32]) -> ([Vec4; 3], [Vec4; 3]) {
+fn lanes(boxes: &[Box32; 4]) -> ([Vec4; 3], [Vec4; 3]) {
     let mut l = [[f32::INFINITY; 4]; 3];
     let mut h = [[f32::NEG_INFINITY; 4]; 3];
-    for (k, b) in boxes.iter().take(4).enumerate() {
+    for (k, b) in boxes.iter().enumerate() {
         for a in 0..3 {
             l[a][k] = b.min[a];
             h[a][k] = b.max[a];
