@@ -144,67 +144,6 @@ impl<'a> Colliders<'a> {
         hits
     }
 
-    /// Bring `all` (from [`Colliders::all_hits`] at `searched` `(n, 3)`) up to date for
-    /// `x` `(n, 3)`: the rows of the points that moved are searched again, with their hints.
-    pub fn refresh_moved(
-        &self,
-        x: &[DVec3],
-        hints: &mut [u32],
-        searched: &[DVec3],
-        all: &mut [SignedHit],
-    ) {
-        let s = self.count();
-        all.par_chunks_mut(s)
-            .zip(hints.par_chunks_mut(s))
-            .enumerate()
-            .filter(|(i, _)| x[*i] != searched[*i])
-            .for_each(|(i, (hs, h))| {
-                for k in 0..s {
-                    hs[k] = self.closest_on(k, x[i], Some(h[k]));
-                    h[k] = hs[k].hit.tri;
-                }
-            });
-    }
-
-    /// [`Colliders::all_hits`] for the ends of `edges` only (what the layer edge pushes
-    /// read): the other rows hold a placeholder and their hints are left as they are. The
-    /// later edge sweeps test a few edges each; searching every vertex for them made a
-    /// layered dress cost three single ones.
-    pub fn all_hits_at(
-        &self,
-        x: &[DVec3],
-        hints: &mut [u32],
-        edges: &[[u32; 2]],
-    ) -> Vec<SignedHit> {
-        let s = self.count();
-        if edges.len() * 2 >= x.len() {
-            return self.all_hits(x, hints);
-        }
-        let mut ends: Vec<u32> = edges.iter().flatten().copied().collect();
-        ends.sort_unstable();
-        ends.dedup();
-        let found: Vec<SignedHit> = ends
-            .par_iter()
-            .flat_map_iter(|&i| {
-                let i = i as usize;
-                let h = &hints[i * s..(i + 1) * s];
-                (0..s).map(move |k| self.closest_on(k, x[i], Some(h[k])))
-            })
-            .collect();
-        let Some(&placeholder) = found.first() else {
-            return Vec::new();
-        };
-        let mut all = vec![placeholder; x.len() * s];
-        for (&i, hs) in ends.iter().zip(found.chunks(s)) {
-            let i = i as usize;
-            all[i * s..(i + 1) * s].copy_from_slice(hs);
-            for (h, r) in hints[i * s..(i + 1) * s].iter_mut().zip(hs) {
-                *h = r.hit.tri;
-            }
-        }
-        all
-    }
-
     /// The deciding hit of every point of `x` `(n,)` (see [`Colliders::pick`]); `hints`
     /// `(n, S)` are updated.
     pub fn hits(&self, x: &[DVec3], hints: &mut [u32], clearance: f64) -> Vec<SignedHit> {
@@ -216,6 +155,95 @@ impl<'a> Colliders<'a> {
             .par_chunks(s)
             .map(|hs| self.pick(hs, clearance))
             .collect()
+    }
+}
+
+/// Every surface's hits of the points of a garment that moves a little at a time (the
+/// layer edge sweeps: [`HitCache::at`]), searched again only for the rows asked for whose
+/// point moved since their last search. A search's answer does not depend on its hint (the
+/// closest triangle, ties to the lowest index), so a row kept is the row a new search
+/// would give. Searching every edge end again before each sweep made the closing layer
+/// sweeps most of a layered dress's cost (measured in the session 15 note).
+#[derive(Debug, Clone, Default)]
+pub struct HitCache {
+    all: Vec<SignedHit>,
+    searched: Vec<DVec3>,
+}
+
+impl HitCache {
+    /// The hits `(n, S)` on every surface; the rows of the ends of `edges` are current for
+    /// `x` `(n, 3)` (searched again where the point moved, `hints` `(n, S)` updated), the
+    /// others hold whatever they last held.
+    pub fn at(
+        &mut self,
+        col: &Colliders<'_>,
+        x: &[DVec3],
+        hints: &mut [u32],
+        edges: &[[u32; 2]],
+    ) -> &[SignedHit] {
+        let ends: Vec<u32> = edges.iter().flatten().copied().collect();
+        self.rows(col, x, hints, ends)
+    }
+
+    /// [`HitCache::at`] with every row current.
+    pub fn every(&mut self, col: &Colliders<'_>, x: &[DVec3], hints: &mut [u32]) -> &[SignedHit] {
+        self.rows(col, x, hints, (0..x.len() as u32).collect())
+    }
+
+    /// The deciding hit of every point (see [`Colliders::pick`]), every row current.
+    pub fn picked(
+        &mut self,
+        col: &Colliders<'_>,
+        x: &[DVec3],
+        hints: &mut [u32],
+        clearance: f64,
+    ) -> Vec<SignedHit> {
+        let s = col.count();
+        self.every(col, x, hints)
+            .par_chunks(s)
+            .map(|hs| col.pick(hs, clearance))
+            .collect()
+    }
+
+    fn rows(
+        &mut self,
+        col: &Colliders<'_>,
+        x: &[DVec3],
+        hints: &mut [u32],
+        mut rows: Vec<u32>,
+    ) -> &[SignedHit] {
+        let s = col.count();
+        if self.searched.len() != x.len() {
+            self.searched = vec![DVec3::NAN; x.len()];
+            self.all.clear();
+        }
+        rows.retain(|&i| x[i as usize] != self.searched[i as usize]);
+        rows.sort_unstable();
+        rows.dedup();
+        let found: Vec<SignedHit> = {
+            let hints: &[u32] = hints;
+            rows.par_iter()
+                .flat_map_iter(|&i| {
+                    let i = i as usize;
+                    let h = &hints[i * s..(i + 1) * s];
+                    (0..s).map(move |k| col.closest_on(k, x[i], Some(h[k])))
+                })
+                .collect()
+        };
+        if self.all.is_empty() {
+            if let Some(&placeholder) = found.first() {
+                self.all = vec![placeholder; x.len() * s];
+            }
+        }
+        for (&i, hs) in rows.iter().zip(found.chunks(s)) {
+            let i = i as usize;
+            self.all[i * s..(i + 1) * s].copy_from_slice(hs);
+            for (h, r) in hints[i * s..(i + 1) * s].iter_mut().zip(hs) {
+                *h = r.hit.tri;
+            }
+            self.searched[i] = x[i];
+        }
+        &self.all
     }
 }
 

@@ -2,7 +2,7 @@
 //! and penetration recovery until both hold, then (optionally) drape.
 
 use crate::bind::Binding;
-use crate::collider::Colliders;
+use crate::collider::{Colliders, HitCache};
 use crate::conform::{conform, pin_point, RotationRule};
 use crate::cusp_smooth::CuspModel;
 use crate::drape::{drape_in, DrapeModel, DrapeOptions, DrapeReport};
@@ -755,10 +755,12 @@ impl Rounds<'_> {
         let s = col.count();
         // One closest-point sweep a round: the hits found by recovery give the next
         // round's collision planes and the edge pass's distances.
-        let mut hits = if rounds > 0 {
-            col.hits(x, hints, opt.clearance)
-        } else {
-            Vec::new()
+        // Over layers: every surface's hits, searched again only where a vertex moved.
+        let mut cache = HitCache::default();
+        let mut hits = match rounds {
+            0 => Vec::new(),
+            _ if s > 1 => cache.picked(&col, x, hints, opt.clearance),
+            _ => col.hits(x, hints, opt.clearance),
         };
         for _ in 0..rounds {
             let t = Instant::now();
@@ -784,19 +786,11 @@ impl Rounds<'_> {
             let t = Instant::now();
             // Over layers the hits on every surface are kept for the layer edge pass: only
             // the rows of the vertices moved in between are searched again.
-            let mut all = if s > 1 {
-                col.all_hits(x, hints)
-            } else {
-                Vec::new()
-            };
             let found = if s > 1 {
-                all.par_chunks(s)
-                    .map(|hs| col.pick(hs, opt.clearance))
-                    .collect()
+                cache.picked(&col, x, hints, opt.clearance)
             } else {
                 col.hits(x, hints, opt.clearance)
             };
-            let searched = if s > 1 { x.to_vec() } else { Vec::new() };
             let (c, after) =
                 recover_vertices_from(col, x, hints, pinned, opt.clearance, self.pin, found);
             hits = after;
@@ -812,9 +806,9 @@ impl Rounds<'_> {
                     opt.edge_clearance(),
                 );
                 if s > 1 {
-                    col.refresh_moved(x, hints, &searched, &mut all);
+                    let all = cache.every(&col, x, hints);
                     edges +=
-                        recover_layer_edges(col, x, &springs.edges, &all, pinned, opt.clearance);
+                        recover_layer_edges(col, x, &springs.edges, all, pinned, opt.clearance);
                 }
             }
             *t_rec += ms(t);
@@ -845,20 +839,24 @@ impl Rounds<'_> {
                 // Likewise for the edges still crossing a layer below.
                 report.recovered_edges +=
                     sweep_crossing_edges(x, &springs.edges, true, LAYER_EDGE_SWEEPS, |x, list| {
-                        let all = col.all_hits_at(x, hints, list);
-                        recover_layer_edge_list(col, x, list, &all, pinned, opt.clearance)
+                        let all = cache.at(&col, x, hints, list);
+                        recover_layer_edge_list(col, x, list, all, pinned, opt.clearance)
                     })
                     .0;
             }
         }
         let before = x.to_vec();
-        let found = col.hits(x, hints, opt.clearance);
+        let found = if s > 1 {
+            cache.picked(&col, x, hints, opt.clearance)
+        } else {
+            col.hits(x, hints, opt.clearance)
+        };
         let (c, mut hits) =
             recover_vertices_from(col, x, hints, pinned, opt.clearance, self.pin, found);
         report.recovered_vertices += c.vertices;
         if s > 1 {
             if opt.edge_recovery && close && c.vertices > 0 {
-                report.recovered_vertices += self.layers_last(x, hints, pinned, report);
+                report.recovered_vertices += self.layers_last(x, hints, pinned, report, &mut cache);
             }
             *t_rec += ms(t);
             // Over layers the caller searches again (its report decides with no clearance).
@@ -985,20 +983,22 @@ impl Rounds<'_> {
     /// their pushes once more, and then only the body is kept out exactly (a push out of
     /// a layer here would start again). Measured on the shared layered pairs × 5 poses:
     /// outer edges crossing the inner layer outside self-contact, mean 0.74% → 0.37%
-    /// (female) and 0.16% → 0.09% (male). Returns the vertices moved.
+    /// (female) and 0.16% → 0.09% (male). `cache` holds the closing sweeps' hits.
+    /// Returns the vertices moved.
     fn layers_last(
         &self,
         x: &mut [DVec3],
         hints: &mut [u32],
         pinned: &mut [bool],
         report: &mut DressReport,
+        cache: &mut HitCache,
     ) -> usize {
         let (col, opt, springs) = (self.col, self.opt, &self.binding.working);
         let s = col.count();
         report.recovered_edges +=
             sweep_crossing_edges(x, &springs.edges, true, LAYER_EDGE_SWEEPS, |x, list| {
-                let all = col.all_hits_at(x, hints, list);
-                recover_layer_edge_list(col, x, list, &all, pinned, opt.clearance)
+                let all = cache.at(&col, x, hints, list);
+                recover_layer_edge_list(col, x, list, all, pinned, opt.clearance)
             })
             .0;
         let body = Colliders::body(col.body);

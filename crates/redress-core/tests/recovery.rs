@@ -129,8 +129,8 @@ fn layer_push_never_moves_a_vertex_toward_the_body() {
 }
 
 #[test]
-fn hits_at_edge_ends_match_the_full_search() {
-    use redress_core::collider::Colliders;
+fn cached_hits_at_edge_ends_match_the_full_search() {
+    use redress_core::collider::{Colliders, HitCache};
     let body = Surface::new(sphere(DVec3::ZERO, 0.3, 16, 24));
     let layers = vec![Surface::new(sphere(DVec3::ZERO, 0.32, 12, 16))];
     let col = Colliders::new(&body, &layers);
@@ -139,27 +139,34 @@ fn hits_at_edge_ends_match_the_full_search() {
     let s = col.count();
     let mut full_hints = vec![0u32; x.len() * s];
     let full = col.all_hits(&x, &mut full_hints);
+    let mut cache = HitCache::default();
     let mut hints = vec![0u32; x.len() * s];
-    let some = col.all_hits_at(&x, &mut hints, &edges);
+    let some = cache.at(&col, &x, &mut hints, &edges).to_vec();
     assert_eq!(some.len(), full.len());
+    let same = |a: &redress_core::surface::SignedHit, b: &redress_core::surface::SignedHit| {
+        assert_eq!(a.hit.tri, b.hit.tri);
+        assert_eq!(a.distance, b.distance);
+        assert_eq!(a.normal, b.normal);
+    };
     for &i in edges.iter().flatten() {
         for k in 0..s {
-            let (a, b) = (&some[i as usize * s + k], &full[i as usize * s + k]);
-            assert_eq!(a.hit.tri, b.hit.tri);
-            assert_eq!(a.distance, b.distance);
-            assert_eq!(hints[i as usize * s + k], full_hints[i as usize * s + k]);
+            let r = i as usize * s + k;
+            same(&some[r], &full[r]);
+            assert_eq!(hints[r], full_hints[r]);
         }
     }
-    // Moving some points and refreshing their rows gives what a full search gives.
+    // Some points move: asked again (for every row, from stale hints), the cache answers
+    // what a full search of the moved points answers, kept rows and searched ones alike.
     let mut y = x.clone();
     for p in y.iter_mut().step_by(3) {
         *p *= 1.1;
     }
-    let mut refreshed = full.clone();
-    col.refresh_moved(&y, &mut full_hints, &x, &mut refreshed);
+    let all: Vec<[u32; 2]> = (0..y.len() as u32 / 2)
+        .map(|k| [2 * k, 2 * k + 1])
+        .collect();
+    let cached = cache.at(&col, &y, &mut hints, &all).to_vec();
     let again = col.all_hits(&y, &mut vec![0u32; y.len() * s]);
-    for (a, b) in refreshed.iter().zip(&again) {
-        assert_eq!(a.hit.tri, b.hit.tri);
-        assert_eq!(a.distance, b.distance);
+    for (a, b) in cached.iter().zip(&again) {
+        same(a, b);
     }
 }
