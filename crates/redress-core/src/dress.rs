@@ -12,7 +12,7 @@ use crate::position_adjust::{
 };
 use crate::recover::{
     recover_edge_list, recover_edges, recover_layer_edge_list, recover_layer_edges,
-    recover_vertices_from,
+    recover_vertices_from, recover_wrong_side,
 };
 use crate::strain_relax::{Inertia, RelaxModel, RelaxReport};
 use crate::stretch::{percentile, stretch};
@@ -857,6 +857,15 @@ impl Rounds<'_> {
         if s > 1 {
             if opt.edge_recovery && close && c.vertices > 0 {
                 report.recovered_vertices += self.layers_last(x, hints, pinned, report, &mut cache);
+            }
+            if opt.edge_recovery && close {
+                // What the edge pushes leave behind a layer with most of its edges through
+                // it goes back in front ([`recover_wrong_side`]).
+                let (offsets, _) = &self.binding.adjacency;
+                let degree: Vec<u32> = offsets.windows(2).map(|w| w[1] - w[0]).collect();
+                let all = cache.every(&col, x, hints);
+                report.recovered_vertices +=
+                    recover_wrong_side(col, x, &springs.edges, &degree, all, pinned, opt.clearance);
             }
             *t_rec += ms(t);
             // Over layers the caller searches again (its report decides with no clearance).

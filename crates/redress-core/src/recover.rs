@@ -339,3 +339,79 @@ pub fn recover_layer_edge_list(
     }
     pushed
 }
+
+/// Over layers, the vertices left on the wrong side of a layer beneath: a vertex behind a
+/// layer (its trusted one-sided distance below 0) with most of its edges through that
+/// layer lies under it while its neighbours lie over it (a fold's flap, or an edge push
+/// that overshot), which no edge push takes back out: each such push moves the vertex
+/// along one crossed triangle's normal and the next sends it back. Each such vertex goes
+/// to `clearance` in front of the layer's closest point, unless that puts it within
+/// `clearance` of the body. `degree` `(n,)` is each vertex's edge count, `hits` `(n, S)`
+/// the vertices' hits on every surface ([`Colliders::all_hits`]). Returns the vertices
+/// moved.
+///
+/// Measured on the shared layered pairs × 5 poses (session 15 note): outer edges through
+/// the inner layer outside self-contact, female × standing02 15 → 6 (a pole vertex of
+/// valence 10 1.3 mm behind the inner layer held 9 of them), male × standing02 29 → 7.
+pub fn recover_wrong_side(
+    col: Colliders<'_>,
+    x: &mut [DVec3],
+    edges: &[[u32; 2]],
+    degree: &[u32],
+    hits: &[SignedHit],
+    pinned: &[bool],
+    clearance: f64,
+) -> usize {
+    let s = col.count();
+    if s == 1 {
+        return 0;
+    }
+    // Per edge, the layer it crosses (the outermost), if any.
+    let crossed: Vec<Option<usize>> = edges
+        .par_iter()
+        .map(|e| {
+            let (i, j) = (e[0] as usize, e[1] as usize);
+            let len = (x[j] - x[i]).length();
+            (1..s).rev().find(|&k| {
+                hits[i * s + k].distance.abs() + hits[j * s + k].distance.abs() <= len && {
+                    let layer = col.surface(k);
+                    layer.bvh.segment_crosses(&layer.mesh, x[i], x[j])
+                }
+            })
+        })
+        .collect();
+    let mut count = vec![0u32; x.len() * s];
+    for (e, c) in edges.iter().zip(&crossed) {
+        if let Some(k) = *c {
+            for &v in e {
+                count[v as usize * s + k] += 1;
+            }
+        }
+    }
+    let moves: Vec<(usize, DVec3)> = (0..x.len())
+        .into_par_iter()
+        .filter_map(|v| {
+            if pinned[v] {
+                return None;
+            }
+            let k = (1..s).rev().find(|&k| {
+                let c = count[v * s + k];
+                c >= 2 && 2 * c > degree[v]
+            })?;
+            let h = &hits[v * s + k];
+            if !(h.distance < 0.0 && col.trusted(k, h)) {
+                return None;
+            }
+            let p = h.hit.point + h.normal * clearance;
+            (col.body
+                .signed_closest(p, Some(hits[v * s].hit.tri))
+                .distance
+                >= clearance)
+                .then_some((v, p))
+        })
+        .collect();
+    for &(v, p) in &moves {
+        x[v] = p;
+    }
+    moves.len()
+}

@@ -170,3 +170,51 @@ fn cached_hits_at_edge_ends_match_the_full_search() {
         same(a, b);
     }
 }
+
+/// Layers issue (session 15): a vertex left behind the layer beneath, its edges all through
+/// that layer while its neighbours lie over it, goes back in front of it; a vertex with
+/// only one edge through stays where it is.
+#[test]
+fn issue_layers_a_vertex_left_behind_the_inner_layer_goes_back_in_front() {
+    use redress_core::collider::Colliders;
+    use redress_core::recover::recover_wrong_side;
+    let body = Surface::new(sphere(DVec3::ZERO, 0.3, 32, 48));
+    let layers = vec![Surface::new(sphere(DVec3::ZERO, 0.32, 32, 48))];
+    let col = Colliders::new(&body, &layers);
+    let clearance = 0.002;
+    // A fan around +x: the centre 3 mm behind the layer, six neighbours 10 mm over it.
+    let up = DVec3::X;
+    let ring = |r: f64, k: usize| {
+        let a = k as f64 * std::f64::consts::TAU / 6.0;
+        (up + DVec3::new(0.0, a.cos(), a.sin()) * 0.05).normalize() * r
+    };
+    let mut x = vec![up * 0.317];
+    x.extend((0..6).map(|k| ring(0.33, k)));
+    // A second fan around −x: its centre behind too, but only one neighbour over the layer.
+    x.push(-up * 0.317);
+    x.extend((0..6).map(|k| {
+        let p = ring(1.0, k);
+        DVec3::new(-p.x, p.y, p.z) * if k == 0 { 0.33 } else { 0.316 }
+    }));
+    let mut edges: Vec<[u32; 2]> = (1..7).map(|k| [0, k]).collect();
+    edges.extend((8..14).map(|k| [7, k]));
+    let degree: Vec<u32> = (0..x.len())
+        .map(|v| edges.iter().filter(|e| e.contains(&(v as u32))).count() as u32)
+        .collect();
+    let mut hints = vec![0u32; x.len() * 2];
+    let hits = col.all_hits(&x, &mut hints);
+    let crossing = |x: &[DVec3], e: [u32; 2]| {
+        let l = &layers[0];
+        l.bvh
+            .segment_crosses(&l.mesh, x[e[0] as usize], x[e[1] as usize])
+    };
+    assert!(edges[..6].iter().all(|&e| crossing(&x, e)));
+    let before = x.clone();
+    let pinned = vec![false; x.len()];
+    let moved = recover_wrong_side(col, &mut x, &edges, &degree, &hits, &pinned, clearance);
+    assert_eq!(moved, 1);
+    let d = layers[0].signed_closest(x[0], None).distance;
+    assert!((d - clearance).abs() < 1e-9, "centre {d} m from the layer");
+    assert!(edges[..6].iter().all(|&e| !crossing(&x, e)));
+    assert_eq!(&x[1..], &before[1..], "nothing else moves");
+}
