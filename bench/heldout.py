@@ -13,7 +13,15 @@ scored with :func:`redress.quality.figures_for_vertices` (exact winding-number i
 Writes ``bench/heldout_results.json`` and ``bench/HELDOUT.md``; reads ``../shared/assets``
 (or ``REDRESS_SHARED_ASSETS``) and fails with a message without it. ``--poses N`` per body
 (default 8), ``--seed``, ``--transitions N`` per body (default 3: rest → mixed pose in 24
-frames, dressed as a sequence).
+frames, dressed as a sequence). Transitions are also made, the same way, to the shared
+poses that have no sequence in the assets (:data:`SHARED_POSE_TRANSITIONS`).
+
+For every transition it also measures the total slip, the p99 over vertices of |garment
+displacement − bound body point displacement| from the first frame to the last, and the
+same for a cold dress of the last frame: a vertex that slips ``s`` over the transition
+slips at least ``s / (frames − 1)`` on some frame, so the p99 of ``total / (frames − 1)``
+is about the least worst-frame temporal measure any sequence that ends at that dress could
+reach (the per-frame p99 is over vertices, so it is a guide, not a strict bound).
 """
 
 from __future__ import annotations
@@ -38,6 +46,8 @@ KEEP = 0.85
 TRANSITION_FRAMES = 24
 #: Transitions per body (to its first mixed poses).
 TRANSITIONS = 3
+#: Shared poses without a sequence in the assets, also reached by a made transition.
+SHARED_POSE_TRANSITIONS = ("fight02", "standing02", "fly01")
 FIELDS = ("inside", "crossing_edges", "crossing_edge_share", "stretch_p99", "stretch_max",
           "cusp_share", "nan", "pinched")
 
@@ -125,46 +135,58 @@ def transition(body: str, local: np.ndarray, frames: int = TRANSITION_FRAMES) ->
     return np.stack(out)
 
 
-def run_transitions(body: str, rotations: list[np.ndarray]) -> list[dict]:
-    """Every garment of ``body`` over transitions rest → the poses of local rotations
-    ``rotations`` (from :func:`make_poses`): the temporal measure of ``bench/sequence.py``
-    per frame, the stretch of each frame, and a cold dress of the last frame for comparison."""
+def run_transitions(body: str, targets: list[tuple[str, np.ndarray]]) -> list[dict]:
+    """Every garment of ``body`` over transitions rest → the poses of ``targets`` (label,
+    local rotations ``(j, 3, 3)``): the temporal measure of ``bench/sequence.py`` per
+    frame, the stretch of each frame, the total slip over the transition, and a cold dress
+    of the last frame for comparison."""
     import redress
     from sequence import bound_points
 
-    seqs = [transition(body, r) for r in rotations]
+    seqs = [(label, transition(body, r)) for label, r in targets]
     rest = load(ROOT / body / "body" / "rest.obj")
     rows = []
     for g in SHARED_GARMENTS[body]:
         b = redress.bind(load(ROOT / body / "garments" / f"{g}.obj"), rest)
-        for k, frames in enumerate(seqs):
+        for label, frames in seqs:
             temporal, p99, prev, slips = [], [], None, []
+            first = None
             for i, r in enumerate(b.dress_sequence(frames)):
                 bp = bound_points(b, frames[i])
                 if prev is not None:
                     # bench/sequence.py's temporal_p99_mm, keeping the per-vertex slips
                     slips.append(np.linalg.norm((r.vertices - prev[0]) - (bp - prev[1]), axis=1))
                     temporal.append(float(1000.0 * np.percentile(slips[-1], 99)))
+                else:
+                    first = (r.vertices, bp)
                 p99.append(float(r.report["stretch_p99"]))
                 prev = (r.vertices, bp)
             cold = b.dress(frames[-1])
+
+            def total_slip_mm(last: np.ndarray, first=first, prev=prev) -> float:
+                d = (last - first[0]) - (prev[1] - first[1])
+                return float(1000.0 * np.percentile(np.linalg.norm(d, axis=1), 99))
+
             # Where the worst frame's slips are: vertices bound to a body triangle that
             # touches the self-contact mask of that frame (the assets' rule).
             w = int(np.argmax(temporal))
             zone = self_contact(frames[w + 1], rest[1])[rest[1][np.asarray(b.anchors[0])]].any(1)
             slip = slips[w]
             top = slip >= np.percentile(slip, 99)
-            row = {"garment": g, "pose": k, "temporal_max_mm": max(temporal),
+            row = {"garment": g, "pose": label, "temporal_max_mm": max(temporal),
                    "temporal_worst_frame": 1 + w,
                    "temporal_median_mm": float(np.median(temporal)),
+                   "total_slip_mm": total_slip_mm(prev[0]),
+                   "cold_total_slip_mm": total_slip_mm(cold.vertices),
                    "stretch_p99_worst": max(p99), "stretch_p99_last": p99[-1],
                    "cold_stretch_p99_last": float(cold.report["stretch_p99"]),
                    "worst_frame_top_share_in_zone": float(zone[top].mean()),
                    "worst_frame_p99_outside_zone_mm": float(1000 * np.percentile(slip[~zone], 99))
                    if (~zone).any() else 0.0}
             rows.append(row)
-            print(f"{g} × rest→mix{k}: temporal max {row['temporal_max_mm']:.2f} mm "
-                  f"(frame {row['temporal_worst_frame']}), stretch p99 last {p99[-1]:.3f} "
+            print(f"{g} × rest→{label}: temporal max {row['temporal_max_mm']:.2f} mm "
+                  f"(frame {row['temporal_worst_frame']}), total slip {row['total_slip_mm']:.0f} "
+                  f"mm (cold {row['cold_total_slip_mm']:.0f}), stretch p99 last {p99[-1]:.3f} "
                   f"(cold {row['cold_stretch_p99_last']:.3f})", flush=True)
     return rows
 
@@ -237,7 +259,9 @@ def write_markdown(path: Path, data: dict) -> None:
         tmax = np.array([r["temporal_max_mm"] for r in trans])
         lines += [
             "", "## Transitions", "",
-            f"Rest → each body's first {TRANSITIONS} mixed poses in {TRANSITION_FRAMES} frames "
+            f"Rest → each body's first mixed poses (mix…) and the shared poses without a "
+            f"sequence in the assets ({', '.join(SHARED_POSE_TRANSITIONS)}) in "
+            f"{TRANSITION_FRAMES} frames "
             "(joint rotations slerped from the identity, as the assets' "
             "`sequences/*_transition.npz`), dressed with `Binding.dress_sequence` (defaults). "
             "Temporal measure of `bench/sequence.py` (p99 over garment vertices of |garment "
@@ -248,18 +272,28 @@ def write_markdown(path: Path, data: dict) -> None:
             "and 24 frames is fast for them; a cold dress of every frame jumps far more. On "
             "the worst frame, the share of the 1% largest slips on vertices bound next to the "
             "frame's self-contact zone (README mask) and the p99 over the vertices bound "
-            "elsewhere say how much of it is the creases.",
+            "elsewhere say how much of it is the creases. Total slip: p99 over vertices of "
+            "|garment − bound body point displacement| from the first frame to the last, of "
+            "the sequence and of a cold dress of the last frame; spread evenly over the "
+            f"{TRANSITION_FRAMES - 1} frame steps it gives the even-slip figure, about the "
+            "least worst-frame temporal measure a sequence ending at that dress can reach "
+            f"({int(sum(r['cold_total_slip_mm'] / (TRANSITION_FRAMES - 1) > 5.0 for r in trans))}"
+            f"/{len(trans)} cases above 5 mm for the cold dress).",
             "",
             "| garment | to pose | temporal worst mm (frame) | temporal median mm | worst frame: "
-            "top 1% in self-contact / p99 elsewhere mm | stretch p99 worst frame | stretch p99 "
-            "last frame | cold dress of the last frame |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- |",
+            "top 1% in self-contact / p99 elsewhere mm | total slip mm: sequence / cold (even "
+            "slip mm per frame) | stretch p99 worst frame | stretch p99 last frame | cold "
+            "dress of the last frame |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
+        steps = TRANSITION_FRAMES - 1
         for r in trans:
-            lines.append(f"| {r['garment']} | mix{r['pose']} | {r['temporal_max_mm']:.2f} "
+            lines.append(f"| {r['garment']} | {r['pose']} | {r['temporal_max_mm']:.2f} "
                          f"({r['temporal_worst_frame']}) | {r['temporal_median_mm']:.2f} | "
                          f"{100 * r['worst_frame_top_share_in_zone']:.0f}% / "
                          f"{r['worst_frame_p99_outside_zone_mm']:.2f} | "
+                         f"{r['total_slip_mm']:.0f} / {r['cold_total_slip_mm']:.0f} "
+                         f"({r['cold_total_slip_mm'] / steps:.1f}) | "
                          f"{r['stretch_p99_worst']:.3f} | {r['stretch_p99_last']:.3f} | "
                          f"{r['cold_stretch_p99_last']:.3f} |")
     with atomic_write(path, "w") as f:
@@ -271,7 +305,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--poses", type=int, default=8, help="poses per body (default 8)")
     ap.add_argument("--seed", type=int, default=7, help="random seed (default 7)")
     ap.add_argument("--transitions", type=int, default=TRANSITIONS,
-                    help=f"transitions rest → mixed pose per body (default {TRANSITIONS}; 0 = none)")
+                    help=f"transitions rest → mixed pose per body (default {TRANSITIONS}; the "
+                    f"transitions to {', '.join(SHARED_POSE_TRANSITIONS)} always run)")
     ap.add_argument("--out", default=str(REPO / "bench"), help="output folder")
     args = ap.parse_args(argv)
     if not (ROOT / "female" / "body" / "skin.npz").is_file():
@@ -281,8 +316,10 @@ def main(argv: list[str] | None = None) -> int:
     bodies = []
     for body in SHARED_GARMENTS:
         row, rotations = run_body(body, args.poses, args.seed)
-        if args.transitions > 0:
-            row["transitions"] = run_transitions(body, rotations[:args.transitions])
+        targets = [(f"mix{k}", r) for k, r in enumerate(rotations[:args.transitions])]
+        targets += [(p, np.load(ROOT / body / "poses" / f"{p}.npz")["local_rotations"])
+                    for p in SHARED_POSE_TRANSITIONS]
+        row["transitions"] = run_transitions(body, targets)
         bodies.append(row)
     data = {"machine": machine_line(), "seed": args.seed, "poses": args.poses,
             "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),

@@ -13,8 +13,9 @@ pose it measures
     exact winding-number inside test): inside count and body-crossing edges outside
     self-contact, stretch p99 and max, cusp share;
 (c) the median total time of the layered dress against the sum of the medians of the two
-    garments dressed alone (each bound on its own): the issue's "no more than about N times
-    one layer", checked as a ratio of at most ``COST_TARGET``;
+    garments dressed alone (each bound on its own; the three dresses called in turn, round
+    after round, so that load changes hit them alike): the issue's "no more than about N
+    times one layer", checked as a ratio of at most ``COST_TARGET``;
 (d) the rest repair of each layer (vertices moved, largest move, inside after).
 
 For every shared garment with several connected pieces (:func:`redress.layers.bind_pieces`)
@@ -77,13 +78,16 @@ def crossing_share(outer, inners, bv, bf, mask) -> tuple[int, float]:
     return int(cross.sum()), float(cross.sum() / max(len(e), 1))
 
 
-def _median_ms(fn) -> float:
-    ts = []
+def _interleaved_median_ms(fns) -> list[float]:
+    """Median ms of each of ``fns`` over ``RUNS`` rounds that call each once in turn, so a
+    change of machine load between them (this machine is shared) hits all alike."""
+    ts: list[list[float]] = [[] for _ in fns]
     for _ in range(RUNS):
-        t = time.perf_counter()
-        fn()
-        ts.append(1e3 * (time.perf_counter() - t))
-    return float(np.median(ts))
+        for t, fn in zip(ts, fns):
+            t0 = time.perf_counter()
+            fn()
+            t.append(1e3 * (time.perf_counter() - t0))
+    return [float(np.median(t)) for t in ts]
 
 
 def run_pair(body: str, poses: list[str]) -> dict:
@@ -108,8 +112,8 @@ def run_pair(body: str, poses: list[str]) -> dict:
             q = figures_for_vertices(r.vertices, r.binding, bv, bf, mask, pinched=r.pinched)
             per_layer.append({"garment": name, **{k: q[k] for k in (
                 "inside", "crossing_edges", "stretch_p99", "stretch_max", "cusp_share")}})
-        t_layered = _median_ms(lambda bv=bv: layered.dress(bv))
-        t_single = [_median_ms(lambda b=b, bv=bv: b.dress(bv)) for b in singles]
+        t_layered, *t_single = _interleaved_median_ms(
+            [lambda bv=bv: layered.dress(bv)] + [lambda b=b, bv=bv: b.dress(bv) for b in singles])
         rows.append({
             "pose": pose, "crossing_edges": count, "crossing_share": share,
             "met": share <= CROSSING_TARGET, "layers": per_layer,
