@@ -352,7 +352,8 @@ pub fn recover_layer_edge_list(
 ///
 /// Measured on the shared layered pairs × 5 poses (session 15 note): outer edges through
 /// the inner layer outside self-contact, female × standing02 15 → 6 (a pole vertex of
-/// valence 10 1.3 mm behind the inner layer held 9 of them), male × standing02 29 → 7.
+/// valence 10 1.3 mm behind the inner layer held 9 of them), male × standing02 29 → 21;
+/// the other poses unchanged.
 pub fn recover_wrong_side(
     col: Colliders<'_>,
     x: &mut [DVec3],
