@@ -158,8 +158,9 @@ impl<'a> Colliders<'a> {
     }
 }
 
-/// Every surface's hits of the points of a garment that moves a little at a time (the
-/// layer edge sweeps: [`HitCache::at`]), searched again only for the rows asked for whose
+/// Every surface's hits of the points of a garment that moves a little at a time (over
+/// layers, one per adjustment/recovery run: its rounds, the layer edge sweeps of
+/// [`HitCache::at`], the last recovery), searched again only for the rows asked for whose
 /// point moved since their last search. A search's answer does not depend on its hint (the
 /// closest triangle, ties to the lowest index), so a row kept is the row a new search
 /// would give. Searching every edge end again before each sweep made the closing layer
