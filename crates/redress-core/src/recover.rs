@@ -367,11 +367,24 @@ pub fn recover_wrong_side(
     if s == 1 {
         return 0;
     }
-    // Per edge, the layer it crosses (the outermost), if any.
+    // Only a vertex behind a layer can move: only its edges are tested.
+    let behind: Vec<bool> = (0..x.len())
+        .map(|v| {
+            !pinned[v]
+                && (1..s).any(|k| {
+                    let h = &hits[v * s + k];
+                    h.distance < 0.0 && col.trusted(k, h)
+                })
+        })
+        .collect();
+    // Per edge at such a vertex, the layer it crosses (the outermost), if any.
     let crossed: Vec<Option<usize>> = edges
         .par_iter()
         .map(|e| {
             let (i, j) = (e[0] as usize, e[1] as usize);
+            if !(behind[i] || behind[j]) {
+                return None;
+            }
             let len = (x[j] - x[i]).length();
             (1..s).rev().find(|&k| {
                 hits[i * s + k].distance.abs() + hits[j * s + k].distance.abs() <= len && {
@@ -392,7 +405,7 @@ pub fn recover_wrong_side(
     let moves: Vec<(usize, DVec3)> = (0..x.len())
         .into_par_iter()
         .filter_map(|v| {
-            if pinned[v] {
+            if !behind[v] {
                 return None;
             }
             let k = (1..s).rev().find(|&k| {
