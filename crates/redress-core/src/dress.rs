@@ -671,6 +671,28 @@ fn relax_in_planes(
     )
 }
 
+/// A single garment's `hits` `(n,)` found at `searched` `(n, 3)`, with the points of `x`
+/// `(n, 3)` that moved since searched again (their `hints` `(n,)` updated): what
+/// [`Colliders::hits`] gives at `x`, a search's answer not depending on its hint.
+fn moved_searched_again(
+    col: Colliders<'_>,
+    x: &[DVec3],
+    hints: &mut [u32],
+    searched: &[DVec3],
+    mut hits: Vec<SignedHit>,
+) -> Vec<SignedHit> {
+    let moved: Vec<usize> = (0..x.len()).filter(|&i| x[i] != searched[i]).collect();
+    let found: Vec<SignedHit> = moved
+        .par_iter()
+        .map(|&i| col.body.signed_closest(x[i], Some(hints[i])))
+        .collect();
+    for (&i, h) in moved.iter().zip(found) {
+        hints[i] = h.hit.tri;
+        hits[i] = h;
+    }
+    hits
+}
+
 /// Extra pushes for the edges still crossing the body after the rounds.
 const EDGE_SWEEPS: usize = 4;
 
@@ -757,6 +779,10 @@ impl Rounds<'_> {
         // round's collision planes and the edge pass's distances.
         // Over layers: every surface's hits, searched again only where a vertex moved.
         let mut cache = HitCache::default();
+        // A single garment: where the last round searched, so that the last recovery after
+        // the rounds searches again only what moved since (the round's recovery and edge
+        // pushes, the closing edge sweeps); the round's hits stay exact for the others.
+        let mut searched_at: Vec<DVec3> = Vec::new();
         let mut hits = match rounds {
             0 => Vec::new(),
             _ if s > 1 => cache.picked(&col, x, hints, opt.clearance),
@@ -789,6 +815,7 @@ impl Rounds<'_> {
             let found = if s > 1 {
                 cache.picked(&col, x, hints, opt.clearance)
             } else {
+                searched_at = x.to_vec();
                 col.hits(x, hints, opt.clearance)
             };
             let (c, after) =
@@ -848,6 +875,8 @@ impl Rounds<'_> {
         let before = x.to_vec();
         let found = if s > 1 {
             cache.picked(&col, x, hints, opt.clearance)
+        } else if searched_at.len() == x.len() {
+            moved_searched_again(col, x, hints, &searched_at, std::mem::take(&mut hits))
         } else {
             col.hits(x, hints, opt.clearance)
         };
