@@ -673,7 +673,8 @@ fn relax_in_planes(
 
 /// A single garment's `hits` `(n,)` found at `searched` `(n, 3)`, with the points of `x`
 /// `(n, 3)` that moved since searched again (their `hints` `(n,)` updated): what
-/// [`Colliders::hits`] gives at `x`, a search's answer not depending on its hint.
+/// [`Colliders::hits`] gives at `x`, a search's answer not depending on its hint. (Not a
+/// [`HitCache`]: its second array of rows slowed the default dress by 4–6%, session 15.)
 fn moved_searched_again(
     col: Colliders<'_>,
     x: &[DVec3],
@@ -890,11 +891,9 @@ impl Rounds<'_> {
             if opt.edge_recovery && close {
                 // What the edge pushes leave behind a layer with most of its edges through
                 // it goes back in front ([`recover_wrong_side`]).
-                let (offsets, _) = &self.binding.adjacency;
-                let degree: Vec<u32> = offsets.windows(2).map(|w| w[1] - w[0]).collect();
                 let all = cache.every(&col, x, hints);
                 report.recovered_vertices +=
-                    recover_wrong_side(col, x, &springs.edges, &degree, all, pinned, opt.clearance);
+                    recover_wrong_side(col, x, &springs.edges, all, pinned, opt.clearance);
             }
             *t_rec += ms(t);
             // Over layers the caller searches again (its report decides with no clearance).

@@ -346,9 +346,8 @@ pub fn recover_layer_edge_list(
 /// that overshot), which no edge push takes back out: each such push moves the vertex
 /// along one crossed triangle's normal and the next sends it back. Each such vertex goes
 /// to `clearance` in front of the layer's closest point, unless that puts it within
-/// `clearance` of the body. `degree` `(n,)` is each vertex's edge count, `hits` `(n, S)`
-/// the vertices' hits on every surface ([`Colliders::all_hits`]). Returns the vertices
-/// moved.
+/// `clearance` of the body. `hits` `(n, S)` are the vertices' hits on every surface
+/// ([`Colliders::all_hits`]). Returns the vertices moved.
 ///
 /// Measured on the shared layered pairs × 5 poses (session 15 note): outer edges through
 /// the inner layer outside self-contact, female × standing02 15 → 6 (a pole vertex of
@@ -358,7 +357,6 @@ pub fn recover_wrong_side(
     col: Colliders<'_>,
     x: &mut [DVec3],
     edges: &[[u32; 2]],
-    degree: &[u32],
     hits: &[SignedHit],
     pinned: &[bool],
     clearance: f64,
@@ -395,9 +393,11 @@ pub fn recover_wrong_side(
         })
         .collect();
     let mut count = vec![0u32; x.len() * s];
+    let mut degree = vec![0u32; x.len()];
     for (e, c) in edges.iter().zip(&crossed) {
-        if let Some(k) = *c {
-            for &v in e {
+        for &v in e {
+            degree[v as usize] += 1;
+            if let Some(k) = *c {
                 count[v as usize * s + k] += 1;
             }
         }

@@ -198,9 +198,6 @@ fn issue_layers_a_vertex_left_behind_the_inner_layer_goes_back_in_front() {
     }));
     let mut edges: Vec<[u32; 2]> = (1..7).map(|k| [0, k]).collect();
     edges.extend((8..14).map(|k| [7, k]));
-    let degree: Vec<u32> = (0..x.len())
-        .map(|v| edges.iter().filter(|e| e.contains(&(v as u32))).count() as u32)
-        .collect();
     let mut hints = vec![0u32; x.len() * 2];
     let hits = col.all_hits(&x, &mut hints);
     let crossing = |x: &[DVec3], e: [u32; 2]| {
@@ -211,7 +208,7 @@ fn issue_layers_a_vertex_left_behind_the_inner_layer_goes_back_in_front() {
     assert!(edges[..6].iter().all(|&e| crossing(&x, e)));
     let before = x.clone();
     let pinned = vec![false; x.len()];
-    let moved = recover_wrong_side(col, &mut x, &edges, &degree, &hits, &pinned, clearance);
+    let moved = recover_wrong_side(col, &mut x, &edges, &hits, &pinned, clearance);
     assert_eq!(moved, 1);
     let d = layers[0].signed_closest(x[0], None).distance;
     assert!((d - clearance).abs() < 1e-9, "centre {d} m from the layer");
