@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: all build demo test test-rust test-python lint bench bench-quick bench-sequence bench-layers bench-batch bench-heldout clean
+.PHONY: all build demo test test-rust test-python lint bench bench-quick bench-sequence bench-layers bench-batch bench-heldout bench-floor clean
 
 all: build
 
@@ -54,6 +54,10 @@ bench-batch: build
 # Poses mixed from the shared mocap poses (shared assets only): bench/HELDOUT.md.
 bench-heldout: build
 	$(PY) bench/heldout.py
+
+# The 100k-vertex dress with its budget cut down stage by stage (shared assets only): bench/FLOOR.md.
+bench-floor: build
+	$(PY) bench/floor.py
 
 clean:
 	rm -rf target out $(VENV)

@@ -46,8 +46,19 @@ SEQUENCES = ["run01", "fight01"]
 #: Cases whose peak memory is measured over 24 and 240 frames (full run).
 MEMORY_CASES = [("female", "female_sportsuit01", "run01"), ("male", "male_casualsuit01", "run01")]
 FIGURES = ["inside", "crossing_edge_share", "stretch_p99", "stretch_max", "cusp_share"]
-#: A warm frame meets the single-pose figures when each figure is at most the cold dress's
-#: figure on the same frame times (1 + REL) plus ABS (inside: no more than cold, exactly).
+#: The drape issue's single-pose figures (stretch is checked against the rest garment;
+#: crossing and cusp are shares of edges): a warm frame meets one when it is at or under it.
+DRAPE_FIGURES = {
+    "inside": 0.0,
+    "crossing_edge_share": 0.002,
+    "stretch_p99": 0.03,
+    "stretch_max": 0.25,
+    "cusp_share": 0.01,
+}
+#: Where the cold dress of the same frame misses a figure too (the LBS bodies stretch their
+#: own skin past what the garment can follow, so stretch p99 <= 3% is out of reach after
+#: the first frames), the warm frame meets it when it is at most the cold figure times
+#: (1 + REL) plus ABS (inside: no more than cold, exactly).
 TOLERANCE = {
     "inside": (0.0, 0.0),
     "crossing_edge_share": (0.10, 5e-4),
@@ -89,11 +100,24 @@ def _figures(result, mask) -> dict:
     return {k: f[k] for k in FIGURES + ["crossing_edges", "min_distance_mm", "in_zone"]}
 
 
+def _within_cold(warm: dict, cold: dict, k: str) -> bool:
+    rel, abs_ = TOLERANCE[k]
+    return bool(warm[k] <= cold[k] * (1.0 + rel) + abs_ + 1e-12)
+
+
 def _meets(warm: dict, cold: dict) -> dict[str, bool]:
+    """Per figure: the warm frame is within the drape issue's figure, or the cold dress of
+    the frame misses it too and the warm one is within :data:`TOLERANCE` of the cold one."""
     out = {}
-    for k, (rel, abs_) in TOLERANCE.items():
-        out[k] = bool(warm[k] <= cold[k] * (1.0 + rel) + abs_ + 1e-12)
+    for k, bound in DRAPE_FIGURES.items():
+        ok = warm[k] <= bound + 1e-12
+        out[k] = bool(ok or (cold[k] > bound + 1e-12 and _within_cold(warm, cold, k)))
     return out
+
+
+def _meets_cold(warm: dict, cold: dict) -> dict[str, bool]:
+    """The stricter reading, for the record: every figure within tolerance of the cold one."""
+    return {k: _within_cold(warm, cold, k) for k in TOLERANCE}
 
 
 def _walk(binding, results: Iterator, frames: np.ndarray, mask, mask_frame: int) -> list[dict]:
@@ -171,6 +195,7 @@ def run_case(body: str, garment: str, seq: str, options: dict) -> dict:
     skin_ms = skinning_frame_ms(body, gpath, rest, seq)
     for w, c in zip(warm, cold):
         w["meets"] = _meets(w["figures"], c["figures"])
+        w["within_cold"] = _meets_cold(w["figures"], c["figures"])
     warm_ms = float(np.median([r["total_ms"] for r in warm[1:]]))
     cold_ms = float(np.median([r["total_ms"] for r in cold[1:]]))
     temporal = [r["temporal_p99_mm"] for r in warm[1:]]
@@ -178,6 +203,7 @@ def run_case(body: str, garment: str, seq: str, options: dict) -> dict:
     worst = {k: float(max(r["figures"][k] for r in warm)) for k in FIGURES}
     worst_cold = {k: float(max(r["figures"][k] for r in cold)) for k in FIGURES}
     failing = {k: [r["frame"] for r in warm if not r["meets"][k]] for k in FIGURES}
+    over_cold = {k: [r["frame"] for r in warm if not r["within_cold"][k]] for k in FIGURES}
     summary = {
         "n_vertices": int(len(b_warm.rest_vertices)),
         "frames": len(frames),
@@ -196,6 +222,7 @@ def run_case(body: str, garment: str, seq: str, options: dict) -> dict:
         "worst_warm": worst,
         "worst_cold": worst_cold,
         "frames_failing": failing,
+        "frames_over_cold": over_cold,
         "wall_warm_s": wall_warm,
     }
     summary["met"] = {
@@ -312,8 +339,13 @@ def write_markdown(path: Path, data: dict) -> None:
             + ("" if not fails else " (" + "; ".join(f"{k}: frames {v}" for k, v in fails.items())
                + ")") + " |")
     rel = ", ".join(f"{k} ≤ cold·(1+{r:g}) + {a:g}" for k, (r, a) in TOLERANCE.items())
-    lines += ["", f"A warm frame meets the single-pose figures when, against the cold dress of the "
-          f"same frame: {rel}.", "",
+    fig = ", ".join(f"{k} ≤ {v:g}" for k, v in DRAPE_FIGURES.items())
+    over = sum(len(v) for c in data["cases"] for v in c["summary"]["frames_over_cold"].values())
+    lines += ["", f"A warm frame meets a single-pose figure of the drape issue ({fig}) when it "
+          "is within it, or when the cold dress of the same frame misses it too and the warm "
+          f"frame is within tolerance of the cold one ({rel}). The stricter reading, every "
+          f"figure within that tolerance of the cold dress's even where both meet the issue's "
+          f"figure: {over} (frame, figure) pairs over it in all.", "",
           "## Worst frame (max over the 24 frames): warm sequence vs cold dresses", "",
           "| garment × sequence | n | inside | crossing edge share | stretch p99 | stretch max "
           "| cusp share | adjust passes warm / cold (median) |",
@@ -400,7 +432,8 @@ def main(argv: list[str] | None = None) -> int:
         "quick": args.quick, "options": options, "machine": machine,
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "targets": {"temporal_p99_mm": TEMPORAL_TARGET_MM, "frame0_mm": FRAME0_TARGET_MM,
-                    "speedup": SPEEDUP_TARGET, "quality_tolerance": TOLERANCE},
+                    "speedup": SPEEDUP_TARGET, "quality_tolerance": TOLERANCE,
+                    "drape_figures": DRAPE_FIGURES},
         "cases": results, "memory": memory, "elapsed_s": time.perf_counter() - t0,
     }
     write_results(Path(args.out), "sequence_results.json", "SEQUENCE.md", data, write_markdown)

@@ -305,6 +305,8 @@ impl Binding {
         };
 
         let mut pinned = vec![false; n];
+        // Timed with position adjustment, as the untangling within the rounds is.
+        let t = Instant::now();
         let normals = if opt.untangle_iterations > 0 && self.facing.len() == self.faces.len() {
             let normals = anchor_normals(anchor, &self.anchors);
             untangle(
@@ -338,7 +340,7 @@ impl Binding {
         };
         let mut report = DressReport::default();
         let hints = &mut state.hints;
-        let mut t_pa = 0.0;
+        let mut t_pa = ms(t);
         let mut t_rec = 0.0;
         let ctx = Rounds {
             binding: self,
@@ -784,11 +786,16 @@ impl Rounds<'_> {
         // the rounds searches again only what moved since (the round's recovery and edge
         // pushes, the closing edge sweeps); the round's hits stay exact for the others.
         let mut searched_at: Vec<DVec3> = Vec::new();
+        // The first round's collision planes: a search of every vertex, timed as recovery
+        // (it was in no stage: about a third of the total of a minimal dress at 110k
+        // vertices went unaccounted for).
+        let t = Instant::now();
         let mut hits = match rounds {
             0 => Vec::new(),
             _ if s > 1 => cache.picked(&col, x, hints, opt.clearance),
             _ => col.hits(x, hints, opt.clearance),
         };
+        *t_rec += ms(t);
         for _ in 0..rounds {
             let t = Instant::now();
             let weight: Vec<f64> = pinned.iter().map(|&p| if p { 0.0 } else { 1.0 }).collect();
