@@ -358,6 +358,7 @@ impl Binding {
         // layers without the relaxation the pushes stay: without them more outer edges
         // cross the inner layer (0.60% → 0.82% on female_casualsuit01 × run01).
         let close_now = !relaxed;
+        let mut cache = HitCache::default();
         let mut hits = ctx.run(
             &mut x,
             hints,
@@ -367,6 +368,7 @@ impl Binding {
             &mut report,
             &mut t_pa,
             &mut t_rec,
+            &mut cache,
         );
 
         let t = Instant::now();
@@ -460,6 +462,7 @@ impl Binding {
                 &mut report,
                 &mut t_pa,
                 &mut t_rec,
+                &mut cache,
             );
         }
         // Over layers the cap is off: its undo guards the body only, not the layers beneath.
@@ -468,10 +471,16 @@ impl Binding {
             cap_stretch(self, col, &mut x, hints, &pinned, &mut hits, opt);
             t_pa += ms(t);
         }
-        if col.count() > 1 {
-            // Over layers the report's hits decide with no clearance.
-            hits = col.hits(&x, hints, 0.0);
-        }
+        let s = col.count();
+        let layered = if s > 1 {
+            // Over layers the report's hits decide with no clearance; every surface's rows
+            // of the last run, searched again where a vertex moved since.
+            let all = cache.every(&col, &x, hints);
+            hits = all.par_chunks(s).map(|hs| col.pick(hs, 0.0)).collect();
+            Some(layer_figures(col, &x, all, &self.springs.edges, &pinned))
+        } else {
+            None
+        };
         report.pinched = pinned.iter().filter(|&&p| p).count();
         report.inside = hits
             .iter()
@@ -479,8 +488,7 @@ impl Binding {
             .filter(|(h, &p)| !p && h.distance < 0.0)
             .count();
         report.inside_body = report.inside;
-        if col.count() > 1 {
-            let (inside, crossing) = layer_figures(col, &x, hints, &self.springs.edges, &pinned);
+        if let Some((inside, crossing)) = layered {
             report.inside_body = inside;
             report.crossing_layer_edges = crossing;
         }
@@ -775,13 +783,14 @@ impl Rounds<'_> {
         report: &mut DressReport,
         t_pa: &mut f64,
         t_rec: &mut f64,
+        cache: &mut HitCache,
     ) -> Vec<SignedHit> {
         let (col, opt, springs) = (self.col, self.opt, &self.binding.working);
         let s = col.count();
         // One closest-point sweep a round: the hits found by recovery give the next
         // round's collision planes and the edge pass's distances.
-        // Over layers: every surface's hits, searched again only where a vertex moved.
-        let mut cache = HitCache::default();
+        // Over layers: every surface's hits in `cache`, searched again only where a vertex
+        // moved (the caller's, so that the report after the last run reuses them).
         // A single garment: where the last round searched, so that the last recovery after
         // the rounds searches again only what moved since (the round's recovery and edge
         // pushes, the closing edge sweeps); the round's hits stay exact for the others.
@@ -893,7 +902,7 @@ impl Rounds<'_> {
         report.recovered_vertices += c.vertices;
         if s > 1 {
             if opt.edge_recovery && close && c.vertices > 0 {
-                report.recovered_vertices += self.layers_last(x, hints, pinned, report, &mut cache);
+                report.recovered_vertices += self.layers_last(x, hints, pinned, report, cache);
             }
             if opt.edge_recovery && close {
                 // What the edge pushes leave behind a layer with most of its edges through
@@ -1065,26 +1074,33 @@ impl Rounds<'_> {
 }
 
 /// Over layers: `(vertices inside the body alone, edges crossing any layer)`, pinched
-/// vertices left out of the first; `hints` `(n, S)` as in [`Colliders::hits`].
+/// vertices left out of the first; `all` `(n, S)` every surface's current hits (a
+/// [`HitCache`]'s rows), so that neither count searches again (they were three searches of
+/// every vertex and a segment test of every edge per layered dress).
 fn layer_figures(
     col: Colliders<'_>,
     x: &[DVec3],
-    hints: &[u32],
+    all: &[SignedHit],
     edges: &[[u32; 2]],
     pinned: &[bool],
 ) -> (usize, usize) {
     let s = col.count();
     let inside = (0..x.len())
-        .into_par_iter()
-        .filter(|&i| !pinned[i] && col.body.signed_closest(x[i], Some(hints[i * s])).distance < 0.0)
+        .filter(|&i| !pinned[i] && all[i * s].distance < 0.0)
         .count();
     let crossing = edges
         .par_iter()
         .filter(|e| {
-            let (a, b) = (x[e[0] as usize], x[e[1] as usize]);
-            col.layers
-                .iter()
-                .any(|l| l.bvh.segment_crosses(&l.mesh, a, b))
+            let (i, j) = (e[0] as usize, e[1] as usize);
+            let (a, b) = (x[i], x[j]);
+            let len = (b - a).length();
+            col.layers.iter().enumerate().any(|(k, l)| {
+                // A segment whose ends lie farther from a surface, together, than it is
+                // long cannot reach it.
+                let (di, dj) = (all[i * s + k + 1].distance, all[j * s + k + 1].distance);
+                di.abs() + dj.abs() <= len * (1.0 + 1e-9) + 1e-12
+                    && l.bvh.segment_crosses(&l.mesh, a, b)
+            })
         })
         .count();
     (inside, crossing)
