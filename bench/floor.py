@@ -4,9 +4,9 @@ The speed issue asks for the full dress with drape in at most 150 ms at 100k gar
 vertices with all cores. This bench dresses the 100k-vertex garment of ``make bench``'s
 scaling series (three rounds of midpoint subdivision of ``female_sportsuit01``, 110,605
 vertices, pose ``run01``) with budgets cut down stage by stage, to show where that target
-stands against the cost of the smallest pieces of the pipeline on this machine:
+stands against the cost of the smallest pieces of the pipeline on this machine (and beside
+the skinning-transfer peer's pose of the same garment, one LBS evaluation: the field's floor):
 
-- ``skinning``: the skinning-transfer peer's pose (one LBS evaluation; the field's floor);
 - ``one recovery``: conform, one position-adjustment pass and one vertex recovery (no
   edge recovery, drape, relaxation, untangling, cusp smoothing or stretch cap);
 - ``+ one drape step``: the same with a single drape step (the default has 5);

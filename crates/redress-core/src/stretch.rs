@@ -18,8 +18,8 @@ pub fn percentile(values: &[f64], q: f64) -> f64 {
     if values.is_empty() {
         return 0.0;
     }
-    // Two selections instead of a sort: the same two values, in linear time (a sort of the
-    // 330k edges of a 110k-vertex garment took about a fifth of a minimal dress's time).
+    // Two selections instead of a sort: the same two values in linear time (every dress
+    // reports it, over every edge of the garment).
     let mut v = values.to_vec();
     let pos = (q.clamp(0.0, 100.0) / 100.0) * (v.len() - 1) as f64;
     let (i, f) = (pos.floor() as usize, pos - pos.floor());
