@@ -70,6 +70,32 @@ def test_layer_figures_match_a_brute_force_count() -> None:
     assert r_in.report["crossing_layer_edges"] == 0
 
 
+@pytest.mark.parametrize("options", [
+    {"rounds": 1, "drape_steps": 1, "edge_recovery": False, "relax_iterations": 3},
+    {"rounds": 2, "drape_steps": 2, "relax_iterations": 3},
+])
+def test_issue_layers_report_from_the_last_runs_hits_matches_a_brute_force_count(
+        options: dict) -> None:
+    # Regression (layers issue): the layered report takes its figures from the hits the
+    # dress's adjustment/recovery runs kept (searched again only where a vertex moved) and
+    # tests an edge against a layer only when its ends are close enough to reach it; with a
+    # drape and a relaxation between the two runs, the counts must still be a fresh test's.
+    # The layers 4 cm off the body: their edges are all farther from it, end to end, than
+    # they are long, so a reach test on the wrong surface would skip every one.
+    body_v, body_f = _tube(0.05, 0.6, 60, 40)
+    inner = _tube(0.09, 0.3, 24, 32, y0=0.15, closed=False)
+    outer = _tube(0.0902, 0.3, 13, 20, y0=0.151, closed=False)
+    layers = bind_layers([inner, outer], (body_v, body_f), layer_clearance=0.0, repair=False)
+    posed = _bend(body_v, 0.6, 2 * np.pi / 3)
+    r_in, r_out = layers.dress(posed, clearance=0.0, **options)
+    expected = _crossing(r_out.vertices, r_out.binding.edges, r_in.vertices, inner[1])
+    assert expected > 10
+    assert r_out.report["crossing_layer_edges"] == expected
+    for r in (r_in, r_out):
+        d, _, _ = _core.signed_distance(posed, body_f, r.vertices)
+        assert r.report["inside_body"] == int(((d < 0) & ~r.pinched).sum())
+
+
 def _stretch(x: np.ndarray, rest: np.ndarray, edges: np.ndarray) -> np.ndarray:
     length = np.linalg.norm(x[edges[:, 1]] - x[edges[:, 0]], axis=1)
     return length / np.linalg.norm(rest[edges[:, 1]] - rest[edges[:, 0]], axis=1) - 1.0
