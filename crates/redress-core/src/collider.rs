@@ -63,6 +63,16 @@ impl<'a> Colliders<'a> {
         }
     }
 
+    /// Whether the segment between points `i` and `j` (`len` apart) can reach surface `k`,
+    /// from the points' hits `hits` `(n, S)` on every surface: a segment whose ends lie
+    /// farther from a surface, together, than it is long cannot touch it (every point of it
+    /// is within `len` of both ends), so only the others need a segment test.
+    #[inline]
+    pub fn may_reach(&self, hits: &[SignedHit], i: usize, j: usize, k: usize, len: f64) -> bool {
+        let s = self.count();
+        hits[i * s + k].distance.abs() + hits[j * s + k].distance.abs() <= len
+    }
+
     /// Whether the side of `h` (a hit on surface `k`) is to be believed.
     #[inline]
     pub fn trusted(&self, k: usize, h: &SignedHit) -> bool {

@@ -1095,11 +1095,7 @@ fn layer_figures(
             let (a, b) = (x[i], x[j]);
             let len = (b - a).length();
             col.layers.iter().enumerate().any(|(k, l)| {
-                // A segment whose ends lie farther from a surface, together, than it is
-                // long cannot reach it.
-                let (di, dj) = (all[i * s + k + 1].distance, all[j * s + k + 1].distance);
-                di.abs() + dj.abs() <= len * (1.0 + 1e-9) + 1e-12
-                    && l.bvh.segment_crosses(&l.mesh, a, b)
+                col.may_reach(all, i, j, k + 1, len) && l.bvh.segment_crosses(&l.mesh, a, b)
             })
         })
         .count();

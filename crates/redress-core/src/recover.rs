@@ -281,7 +281,7 @@ pub fn recover_layer_edge_list(
             for k in (1..s).rev() {
                 let (a, b) = (x[i], x[j]);
                 let len = (b - a).length();
-                if hits[i * s + k].distance.abs() + hits[j * s + k].distance.abs() > len {
+                if !col.may_reach(hits, i, j, k, len) {
                     continue;
                 }
                 let layer = col.surface(k);
@@ -385,7 +385,7 @@ pub fn recover_wrong_side(
             }
             let len = (x[j] - x[i]).length();
             (1..s).rev().find(|&k| {
-                hits[i * s + k].distance.abs() + hits[j * s + k].distance.abs() <= len && {
+                col.may_reach(hits, i, j, k, len) && {
                     let layer = col.surface(k);
                     layer.bvh.segment_crosses(&layer.mesh, x[i], x[j])
                 }
