@@ -141,6 +141,18 @@ def test_determinism_same_input_same_output(bindings) -> None:
     assert np.array_equal(a, c)
 
 
+def test_benchmarks_issue_kept_thread_pools_give_the_same_dress(bindings) -> None:
+    """Regression (benchmarks issue): thread pools are kept between calls, the first eight
+    counts asked for; the same count again, and counts past those kept (started for the call
+    alone), dress exactly as a fresh pool does."""
+    posed, _ = _posed("male", "fight01")
+    b = bindings["male_casualsuit03"]
+    fast = {"drape_steps": 1, "relax_iterations": 2, "rounds": 1, "adjust_passes": 5}
+    first = b.dress(posed, threads=1, **fast).vertices
+    for threads in [2, 1, 3, 4, 5, 6, 7, 8, 9, 10, 2, 10]:
+        assert np.array_equal(b.dress(posed, threads=threads, **fast).vertices, first), threads
+
+
 def test_dress_does_not_depend_on_earlier_poses() -> None:
     """Regression (drape issue, determinism): a cold dress started from the last pose's
     closest-triangle hints, which pick between equally close triangles, so the same pose

@@ -14,7 +14,7 @@ use pyo3::types::PyDict;
 use redress_core as core;
 use redress_core::{DVec3, TriMesh};
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 /// A 1-D numpy array owned by Python.
 type Arr1<'py, T> = Bound<'py, PyArray1<T>>;
@@ -258,6 +258,35 @@ fn most_threads() -> usize {
     (4 * cores).max(64)
 }
 
+/// Thread pools kept for reuse, by thread count. Starting a pool per call (as before) cost
+/// its start outside the dress and fresh threads inside it, paid again by every frame of a
+/// sequence: female_sportsuit01 × run01 with the paper's steps on 2 cores, median wall time
+/// of 40 calls, old and new interleaved twice: `threads=2` 10.70 / 10.86 → 9.94 / 9.91 ms,
+/// `threads=16` 11.45 / 10.98 → 10.45 / 10.56 ms, `threads=1` 15.16 / 15.04 → 14.86 /
+/// 14.93 ms. A process asks for a handful of counts; past [`KEPT_POOLS`] a pool is started
+/// for the call and dropped after it.
+static POOLS: Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(Vec::new());
+
+/// Most thread pools [`POOLS`] keeps.
+const KEPT_POOLS: usize = 8;
+
+/// A pool of `threads` threads, kept in [`POOLS`] while there is room.
+fn pool(threads: usize) -> core::Result<Arc<rayon::ThreadPool>> {
+    let mut kept = POOLS.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((_, p)) = kept.iter().find(|(n, _)| *n == threads) {
+        return Ok(Arc::clone(p));
+    }
+    let p = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map(Arc::new)
+        .map_err(|e| core::Error::InvalidOption(format!("cannot start {threads} threads: {e}")))?;
+    if kept.len() < KEPT_POOLS {
+        kept.push((threads, Arc::clone(&p)));
+    }
+    Ok(p)
+}
+
 /// Run `f` on `threads` threads (0 = all cores).
 fn with_threads<T: Send>(
     threads: usize,
@@ -266,12 +295,7 @@ fn with_threads<T: Send>(
     if threads == 0 {
         return f();
     }
-    match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
-        Ok(pool) => pool.install(f),
-        Err(e) => Err(core::Error::InvalidOption(format!(
-            "cannot start {threads} threads: {e}"
-        ))),
-    }
+    pool(threads)?.install(f)
 }
 
 /// A garment bound to a rest body (see `redress.Binding`, which wraps this).
