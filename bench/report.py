@@ -6,7 +6,7 @@ import math
 
 STAGES = ("conform", "position_adjust", "recovery", "drape", "relax", "total")
 METHODS = ("redress", "skinning_transfer", "makehuman_lbs", "paper_reference",
-           "redress_paper_steps")
+           "steps_reference", "redress_paper_steps")
 
 
 def _f(x, digits: int = 1) -> str:
@@ -70,7 +70,8 @@ def peer_table(res: dict) -> str:
                     t = _f(pm["median"], 2) if pm else "quality only"
                     ratio = f"{pm['median'] / st['median']:.1f}×" if pm and st else "–"
                 clear = q.get("clearance_error_mm")
-                rows.append(f"| {g['garment']} × {pose} | {m} | {t} | {ratio} | "
+                label = f"{m} (k={row[m]['k']})" if "k" in row[m] else m
+                rows.append(f"| {g['garment']} × {pose} | {label} | {t} | {ratio} | "
                             f"{_f(q.get('inside'))} | {_f(q.get('crossing_edges'))} | "
                             f"{_f(q.get('stretch_p99'), 3)} | {_f(q.get('stretch_max'), 3)} | "
                             f"{_f(clear, 3) if clear is not None else '–'} | "
@@ -147,14 +148,18 @@ Stage times are redress's own in-process timers (`DressResult.timings_ms`).
 ## Peers on the same inputs
 
 Time per pose: redress = full dress (conform, position adjustment, recovery, drape);
-SkinningTransfer = one LBS evaluation after the one-off weight transfer; PaperReference =
-plain numpy/scipy reading of Zhong 2008; redress_paper_steps = `Binding.dress` running the
-reference's own per-pose steps (`bench/peers/compare.py` `PAPER_STEPS`: conform, then 4 × (3
-adjustment passes, vertex recovery), one thread), timed interleaved with the reference: the
-like-for-like speed ratio; MakeHuman LBS is read from the shared assets (quality
-only). "× skinning" is the method's time over the skinning peer's. Inside counts garment
-vertices inside the posed body (winding number > 0.5) outside the self-contact zone; crossing
-edges are garment edges crossing the body surface outside that zone.
+SkinningTransfer = one LBS evaluation after the one-off weight transfer; PaperReference = plain
+numpy/scipy reading of Zhong 2008 (nearest body vertex and its normal); StepsReference = the
+same pipeline with the steps redress runs (closest points on the body surface, the side from
+angle-weighted pseudo-normals; `redress.reference.steps`), its candidate search at the cheapest
+count of nearest vertices that still finds the exact closest points of this garment
+(`bench/peers/compare.py` `steps_k`); redress_paper_steps = `Binding.dress` running the
+references' per-pose steps (`PAPER_STEPS`: conform, then 4 × (3 adjustment passes, vertex
+recovery), one thread), timed interleaved with both: the like-for-like speed ratio is
+StepsReference's time over it; MakeHuman LBS is read from the shared assets (quality only). "×
+skinning" is the method's time over the skinning peer's. Inside counts garment vertices inside
+the posed body (winding number > 0.5) outside the self-contact zone; crossing edges are garment
+edges crossing the body surface outside that zone.
 
 {peer_table(res)}
 ## Scaling

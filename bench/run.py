@@ -47,16 +47,20 @@ def acceptance(res: dict) -> list[dict]:
                     "measured": "median total " + ", ".join(f"{p} {m:.1f} ms"
                                                             for p, m in meds.items()),
                     "met": worst <= 5.0})
-    ratios = [row["paper_reference"]["pose_ms"]["median"]
-              / row["redress_paper_steps"]["pose_ms"]["median"]
-              for rows in res["peers"].values() for row in rows.values()
-              if "redress_paper_steps" in row]
-    if ratios:
-        out.append({"target": "Binding.dress ≥ 10× faster than the plain numpy/scipy reference "
-                              "running the same per-pose steps (one thread)",
-                    "measured": f"{min(ratios):.1f}–{max(ratios):.1f}× (median "
-                                f"{sorted(ratios)[len(ratios) // 2]:.1f}×, {len(ratios)} cases)",
-                    "met": min(ratios) >= 10.0})
+    for ref, what in (("steps_reference", "a plain numpy/scipy implementation of the same "
+                       "per-pose steps (closest surface points, pseudo-normal signs: "
+                       "StepsReference)"),
+                      ("paper_reference", "the plain numpy/scipy reading of the paper "
+                       "(nearest body vertex and its normal: PaperReference), for scale")):
+        ratios = [row[ref]["pose_ms"]["median"] / row["redress_paper_steps"]["pose_ms"]["median"]
+                  for rows in res["peers"].values() for row in rows.values()
+                  if "redress_paper_steps" in row and ref in row]
+        if ratios:
+            out.append({"target": f"Binding.dress ≥ 10× faster than {what}, one thread",
+                        "measured": f"{min(ratios):.1f}–{max(ratios):.1f}× (median "
+                                    f"{sorted(ratios)[len(ratios) // 2]:.1f}×, "
+                                    f"{len(ratios)} cases)",
+                        "met": min(ratios) >= 10.0})
     sc = res["scaling"]
     near = [r for r in sc["garment_series"] if "error" not in r
             and 50_000 <= r["garment_vertices"] <= 200_000]
@@ -80,7 +84,8 @@ def acceptance(res: dict) -> list[dict]:
         for row in rows.values():
             q = row["redress"]["quality"]
             others = [row[m]["quality"] for m in ("skinning_transfer", "makehuman_lbs",
-                                                  "paper_reference") if m in row]
+                                                  "paper_reference", "steps_reference")
+                      if m in row]
             n += 1
             pen += q.get("inside", 1) == 0 and q.get("crossing_edges", 1) == 0
             pen_peer += any(o.get("inside", 0) > 0 or o.get("crossing_edges", 0) > 0

@@ -50,6 +50,22 @@ def interior_edge_faces(faces: np.ndarray) -> np.ndarray:
     return np.stack([fid[two], fid[two + 1]], axis=1)
 
 
+def edge_neighbours(faces: np.ndarray) -> np.ndarray:
+    """(m, 3) int64: the face across edge k (corner k to corner k + 1) of each face, -1 where
+    no other face has that edge the other way round (a border)."""
+    m = len(faces)
+    a = faces.ravel()
+    b = faces[:, [1, 2, 0]].ravel()
+    n = int(faces.max()) + 1
+    key = a * n + b
+    order = np.argsort(key)
+    pos = np.searchsorted(key[order], b * n + a)
+    pos = np.minimum(pos, len(key) - 1)
+    hit = key[order][pos] == b * n + a
+    out = np.where(hit, order[pos] // 3, -1)
+    return out.reshape(m, 3)
+
+
 def face_normals(vertices: np.ndarray, faces: np.ndarray, unit: bool = True) -> np.ndarray:
     """Face normals (m, 3); unit length if ``unit`` (degenerate faces give NaN), else 2·area."""
     t = vertices[faces]

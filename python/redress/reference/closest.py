@@ -16,7 +16,8 @@ from scipy.spatial import cKDTree
 
 from ._mesh import as_faces, as_vertices
 
-__all__ = ["closest_point_naive", "closest_point_on_surface", "closest_point_on_triangles"]
+__all__ = ["closest_point_naive", "closest_point_near_centroids", "closest_point_on_surface",
+           "closest_point_on_triangles"]
 
 
 def _dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -118,6 +119,44 @@ def closest_point_on_surface(
     if len(first) != len(points):
         raise ValueError("some query points have no candidate triangle (isolated vertices)")
     return np.sqrt(d2[first]), tri[first], cl[first], bary[first]
+
+
+def closest_point_near_centroids(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    points: np.ndarray,
+    k: int = 16,
+    tree: cKDTree | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Closest surface point per query point, among the ``k`` triangles whose centroids are
+    nearest (scipy cKDTree). Not guaranteed exact (a large triangle's centroid can be far from
+    its closest point); about twice as fast as :func:`closest_point_on_surface` at the same
+    exactness on the shared bodies (measured in ``bench/peers/compare.py`` ``steps_k``).
+
+    Parameters
+    ----------
+    vertices, faces : the mesh, (nv, 3) float64 and (m, 3) int64 (not validated: the caller's).
+    points : (p, 3) float64 query points (finite).
+    k : number of nearest triangle centroids whose triangles are candidates.
+    tree : optional prebuilt ``cKDTree`` of the triangle centroids ``vertices[faces].mean(1)``.
+
+    Returns
+    -------
+    dist : (p,) distance; tri : (p,) int64 triangle index; closest : (p, 3); bary : (p, 3).
+    """
+    t = vertices[faces]
+    tree = cKDTree(t.mean(axis=1)) if tree is None else tree
+    k = min(k, len(faces))
+    _, nn = tree.query(points, k=k)
+    nn = nn.reshape(len(points), k)
+    c = t[nn.ravel()]
+    q = np.repeat(points, k, axis=0)
+    cl, bary = closest_point_on_triangles(q, c[:, 0], c[:, 1], c[:, 2])
+    d2 = _dot(q - cl, q - cl).reshape(len(points), k)
+    j = np.argmin(d2, axis=1)
+    pick = np.arange(len(points)) * k + j
+    return np.sqrt(d2[np.arange(len(points)), j]), nn[np.arange(len(points)), j], cl[pick], \
+        bary[pick]
 
 
 def closest_point_naive(

@@ -185,22 +185,27 @@ class PaperReference:
         x = q + minimal_rotation_apply(self.normal, n2, self.offset)
         t1 = time.perf_counter()
         adjust = recover = 0.0
-        tree = None
+        self._posed = None  # the posed body's search structures, made by the first recovery
         for _ in range(recovery_rounds + 1):
             s = time.perf_counter()
             position_adjustment(x, self.edges, self.rest_lengths, threshold, pa_iterations)
             s2 = time.perf_counter()
             adjust += s2 - s
-            if tree is None:
-                tree = cKDTree(b)
-            _, j = tree.query(x)
-            d = x - b[j]
-            nj = normals[j]
-            inside = np.einsum("ij,ij->i", nj, d) < 0
-            dist = np.maximum(np.linalg.norm(d[inside], axis=1), clearance)
-            x[inside] = b[j[inside]] + nj[inside] * dist[:, None]
+            self._recover(x, b, normals, clearance)
             recover += time.perf_counter() - s2
         t2 = time.perf_counter()
         self.timings_ms = {"conform": 1e3 * (t1 - t0), "adjust": 1e3 * adjust,
                            "recover": 1e3 * recover, "total": 1e3 * (t2 - t0)}
         return x
+
+    def _recover(self, x: np.ndarray, b: np.ndarray, normals: np.ndarray,
+                 clearance: float) -> None:
+        """Paper step 4 in place on ``x`` (n, 3): nearest posed vertex, its normal's side."""
+        if self._posed is None:
+            self._posed = cKDTree(b)
+        _, j = self._posed.query(x)
+        d = x - b[j]
+        nj = normals[j]
+        inside = np.einsum("ij,ij->i", nj, d) < 0
+        dist = np.maximum(np.linalg.norm(d[inside], axis=1), clearance)
+        x[inside] = b[j[inside]] + nj[inside] * dist[:, None]
