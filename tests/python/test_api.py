@@ -244,6 +244,13 @@ def test_bad_input_raises_typed_errors(tmp_path, bindings) -> None:
         bindings["female_sportsuit01"].dress(blob)
     with pytest.raises(redress.InvalidMeshError, match="3.000× as long"):
         bindings["female_sportsuit01"].dress(3.0 * body.vertices)
+    # A mirror image of a pose (an axis flipped between left- and right-handed exports) was
+    # dressed into a garment turned inside out; it is refused (issue: foundation, bad input).
+    with pytest.raises(redress.InvalidMeshError, match="mirror image of the rest body"):
+        bindings["female_sportsuit01"].dress(body.vertices * [1.0, 1.0, -1.0])
+    with pytest.raises(redress.InvalidMeshError, match="pose 1: .*mirror image"):
+        list(bindings["female_sportsuit01"].dress_batch(
+            np.stack([body.vertices, body.vertices * [-1.0, 1.0, 1.0]]), drape_steps=0))
 
 
 def _transition(body: str) -> np.ndarray:

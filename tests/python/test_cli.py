@@ -81,7 +81,7 @@ def _bad_garment(tmp_path: Path, kind: str) -> Path:
 
 
 @pytest.mark.parametrize("kind", ["missing", "garbage", "nan", "empty", "past", "mismatch",
-                                  "centimetres"])
+                                  "centimetres", "mirrored"])
 def test_bad_input_one_line_no_output(tmp_path: Path, capsys, kind: str) -> None:
     out = tmp_path / "out" / "dressed.obj"
     garment, posed = GARMENT, RUN
@@ -92,6 +92,10 @@ def test_bad_input_one_line_no_output(tmp_path: Path, capsys, kind: str) -> None
         n = len(body.vertices) - 1
         posed = tmp_path / "posed.obj"
         write_mesh(posed, body.vertices[:n], faces=body.faces[(body.faces < n).all(axis=1)])
+    elif kind == "mirrored":  # the pose exported with its x axis flipped
+        body = read_mesh(RUN)
+        posed = tmp_path / "posed.obj"
+        write_mesh(posed, body.vertices * [-1.0, 1.0, 1.0], faces=body.faces)
     else:
         garment = _bad_garment(tmp_path, kind)
     rc = main(_dress_args(out, garment, posed) + ["--report", str(tmp_path / "r.json")] + FAST)
@@ -101,6 +105,8 @@ def test_bad_input_one_line_no_output(tmp_path: Path, capsys, kind: str) -> None
         assert "vertices" in line
     if kind == "centimetres":
         assert "size of the rest body" in line
+    if kind == "mirrored":
+        assert "mirror image of the rest body" in line
     assert not out.exists() and not (tmp_path / "r.json").exists()
     assert not out.parent.exists() or not any(out.parent.iterdir())
 

@@ -61,3 +61,28 @@ fn an_empty_batch_is_empty() {
         .expect("ok")
         .is_empty());
 }
+
+#[test]
+fn a_mirrored_pose_is_refused() {
+    // Regression (foundation issue, bad input): a pose with one axis flipped (left- and
+    // right-handed exports) was dressed into a garment turned inside out.
+    let (b, poses) = case();
+    let mirrored: Vec<DVec3> = poses[1]
+        .iter()
+        .map(|p| DVec3::new(p.x, p.y, -p.z))
+        .collect();
+    let mut state = b.state();
+    let e = b
+        .dress(&mirrored, &DressOptions::default(), &mut state)
+        .unwrap_err();
+    assert!(matches!(e, Error::InvalidMesh(_)), "{e}");
+    assert!(e.to_string().contains("mirror image"), "{e}");
+    // The same pose unmirrored, turned half a turn about an axis, dresses.
+    let turned: Vec<DVec3> = poses[1]
+        .iter()
+        .map(|p| DVec3::new(-p.x, p.y, -p.z))
+        .collect();
+    assert!(b
+        .dress(&turned, &DressOptions::default(), &mut state)
+        .is_ok());
+}
