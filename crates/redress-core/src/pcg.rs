@@ -99,9 +99,10 @@ impl BlockMatrix {
     /// `y = A x`.
     pub fn mul(&self, x: &[DVec3], y: &mut [DVec3]) {
         rows_mul(y, |i| {
+            let r = self.offsets[i] as usize..self.offsets[i + 1] as usize;
             let mut acc = self.diag[i] * x[i];
-            for s in self.offsets[i] as usize..self.offsets[i + 1] as usize {
-                acc += self.vals[s] * x[self.cols[s] as usize];
+            for (&c, v) in self.cols[r.clone()].iter().zip(&self.vals[r]) {
+                acc += *v * x[c as usize];
             }
             acc
         });

@@ -126,9 +126,10 @@ impl ScalarMatrix {
 impl Operator for ScalarMatrix {
     fn mul(&self, x: &[DVec3], y: &mut [DVec3]) {
         rows_mul(y, |i| {
+            let r = self.offsets[i] as usize..self.offsets[i + 1] as usize;
             let mut acc = x[i] * self.diag[i];
-            for s in self.offsets[i] as usize..self.offsets[i + 1] as usize {
-                acc += x[self.cols[s] as usize] * self.vals[s];
+            for (&c, &v) in self.cols[r.clone()].iter().zip(&self.vals[r]) {
+                acc += x[c as usize] * v;
             }
             acc
         });
