@@ -82,8 +82,8 @@ class StepsReference(PaperReference):
              body_rest_vertices: np.ndarray, body_faces: np.ndarray, closest: str = "surface",
              k: int = 16) -> StepsReference:
         """The rest-pose distance map on the body surface (see the module docstring)."""
-        self = super().bind.__func__(cls, garment_vertices, garment_faces, body_rest_vertices,
-                                     body_faces, "surface")
+        self = super().bind(garment_vertices, garment_faces, body_rest_vertices, body_faces,
+                            "surface")
         self.k = k
         self.neighbours = edge_neighbours(self.body_faces)
         return self
