@@ -33,7 +33,7 @@ from .api import (
     as_mesh,
     posed_points,
 )
-from .errors import InvalidOptionError
+from .errors import InvalidMeshError, InvalidOptionError
 from .io.mesh import MeshData
 from .weld import Weld
 
@@ -264,6 +264,13 @@ def bind_layers(garments: list[MeshLike], body_rest: MeshLike, *, layer_clearanc
     ``layer_clearance`` (m, default 0.001) is the least gap between layers.
     """
     gs = [as_mesh(g, f"garment {k}") for k, g in enumerate(garments)]
+    for k, g in enumerate(gs):
+        # Checked here, before the layers are compared with each other: the first use of an
+        # outer garment's positions named only a face centre ("points vertex 3356").
+        bad = np.flatnonzero(~np.isfinite(g.vertices).all(axis=1))
+        if len(bad):
+            raise InvalidMeshError(
+                f"garment {k} vertex {bad[0]} has a non-finite coordinate (NaN or inf)")
     return LayeredBinding(gs, as_mesh(body_rest, "rest body"), options, layer_clearance,
                           inner_yield)
 

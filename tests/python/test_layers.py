@@ -184,6 +184,22 @@ def test_layer_yield_refuses_bad_meshes() -> None:
               body_f)
 
 
+@pytest.mark.parametrize("k", [0, 1])
+def test_issue_layers_a_non_finite_garment_is_named(k: int) -> None:
+    """Regression (layers issue, bad input): a NaN in an outer garment was reported as
+    'points vertex 3356' (a face centre of the first internal query), not as the garment's."""
+    from redress.errors import InvalidMeshError
+
+    body = _tube(0.05, 0.6, 20, 16)
+    layers = [_tube(0.056, 0.3, 8, 12, y0=0.15, closed=False),
+              _tube(0.062, 0.3, 8, 12, y0=0.15, closed=False)]
+    bad = layers[k][0].copy()
+    bad[5, 2] = np.inf
+    layers[k] = (bad, layers[k][1])
+    with pytest.raises(InvalidMeshError, match=rf"garment {k} vertex 5 has a non-finite"):
+        bind_layers(layers, body)
+
+
 def test_binding_start_positions_are_checked() -> None:
     from redress.api import Binding
     from redress.errors import InvalidMeshError, MeshMismatchError
