@@ -252,6 +252,16 @@ class LayeredBinding:
         }
 
 
+def _finite(mesh: MeshData, what: str) -> MeshData:
+    """``mesh``, after checking its positions are finite. Checked before the layers or
+    pieces are compared with each other: the first use of a garment's positions there named
+    only a query point ("points vertex 3356", a face centre)."""
+    bad = np.flatnonzero(~np.isfinite(mesh.vertices).all(axis=1))
+    if len(bad):
+        raise InvalidMeshError(f"{what} vertex {bad[0]} has a non-finite coordinate (NaN or inf)")
+    return mesh
+
+
 def bind_layers(garments: list[MeshLike], body_rest: MeshLike, *, layer_clearance: float = 0.001,
                 inner_yield: bool = True, **options: Any) -> LayeredBinding:
     """Bind garments ``[inner, ..., outer]`` to ``body_rest``.
@@ -263,14 +273,7 @@ def bind_layers(garments: list[MeshLike], body_rest: MeshLike, *, layer_clearanc
     (``yield_reports`` say how much moved). Options are those of :func:`redress.bind`;
     ``layer_clearance`` (m, default 0.001) is the least gap between layers.
     """
-    gs = [as_mesh(g, f"garment {k}") for k, g in enumerate(garments)]
-    for k, g in enumerate(gs):
-        # Checked here, before the layers are compared with each other: the first use of an
-        # outer garment's positions named only a face centre ("points vertex 3356").
-        bad = np.flatnonzero(~np.isfinite(g.vertices).all(axis=1))
-        if len(bad):
-            raise InvalidMeshError(
-                f"garment {k} vertex {bad[0]} has a non-finite coordinate (NaN or inf)")
+    gs = [_finite(as_mesh(g, f"garment {k}"), f"garment {k}") for k, g in enumerate(garments)]
     return LayeredBinding(gs, as_mesh(body_rest, "rest body"), options, layer_clearance,
                           inner_yield)
 
@@ -433,5 +436,6 @@ def bind_pieces(mesh: MeshLike, body_rest: MeshLike, order: list[int] | None = N
     to the body where they overlap each other (or the given ``order`` of piece indices,
     pieces numbered by their lowest vertex index); ``layer_clearance`` and ``inner_yield`` as
     in :func:`bind_layers`."""
-    return PiecesBinding(as_mesh(mesh, "garment"), as_mesh(body_rest, "rest body"), order,
+    return PiecesBinding(_finite(as_mesh(mesh, "garment"), "garment"),
+                         as_mesh(body_rest, "rest body"), order,
                          options, layer_clearance, inner_yield)

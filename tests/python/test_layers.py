@@ -198,6 +198,11 @@ def test_issue_layers_a_non_finite_garment_is_named(k: int) -> None:
     layers[k] = (bad, layers[k][1])
     with pytest.raises(InvalidMeshError, match=rf"garment {k} vertex 5 has a non-finite"):
         bind_layers(layers, body)
+    # The pieces of one mesh likewise.
+    both = (np.vstack([layers[0][0], layers[1][0]]),
+            np.vstack([layers[0][1], layers[1][1] + len(layers[0][0])]))
+    with pytest.raises(InvalidMeshError, match=r"garment vertex \d+ has a non-finite"):
+        bind_pieces(both, body)
 
 
 def test_binding_start_positions_are_checked() -> None:
