@@ -322,6 +322,27 @@ def test_sequence_interrupt_keeps_frames_done(tmp_path: Path, frames_npz: Path,
     assert json.loads(rep.read_text())["interrupted"] is True
 
 
+@pytest.mark.parametrize("out_name", ["frames_out", "g.npz", "g.pc2", "g.glb"])
+def test_sequence_bad_frame_midway_leaves_no_output(tmp_path: Path, capsys,
+                                                    out_name: str) -> None:
+    """Regression (sequences issue, bad input): a folder of frames whose third frame holds a
+    NaN stopped with an error but left the folder output with the two frames done (the
+    other formats wrote nothing); now nothing is left."""
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    rest_text, run_text = REST.read_text(), RUN.read_text()
+    (frames / "f000.obj").write_text(rest_text)
+    (frames / "f001.obj").write_text(run_text)
+    lines = rest_text.splitlines()
+    i = [k for k, ln in enumerate(lines) if ln.startswith("v ")][10]
+    lines[i] = "v nan 0 0"
+    (frames / "f002.obj").write_text("\n".join(lines) + "\n")
+    out = tmp_path / out_name
+    assert main(_sequence_args(frames, out)) == 2
+    assert "f002.obj: vertex 10 is not finite" in _one_error_line(capsys)
+    assert not out.exists()
+
+
 def _brute_vertex_stretch(rest: np.ndarray, posed: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Per vertex, the signed ``l / l0 - 1`` of largest magnitude over its edges (a loop)."""
     best = np.zeros(len(rest))

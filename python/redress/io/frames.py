@@ -7,6 +7,7 @@ garment frames from the output path.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import struct
@@ -410,12 +411,31 @@ class _Pc2Sink(FrameSink):
 
 
 class _FolderSink(FrameSink):
-    """``frame_0000.obj``, ``frame_0001.obj``, ... each written atomically as it comes."""
+    """``frame_0000.obj``, ``frame_0001.obj``, ... each written atomically as it comes.
+
+    :meth:`abort` removes the frames it wrote, and the folder if it made it: a sequence
+    stopped by bad input leaves no partial output (a run stopped by Ctrl-C closes instead
+    and keeps its frames)."""
+
+    def __init__(self, *args: object, created: bool = False) -> None:
+        super().__init__(*args)  # type: ignore[arg-type]
+        self.created = created
+        self.written: list[Path] = []
 
     def _append(self, v: np.ndarray) -> None:
-        write_mesh(self.path / f"frame_{self.n_frames:04d}.obj", v,
-                   faces=None if self.template is not None else self.faces,
+        path = self.path / f"frame_{self.n_frames:04d}.obj"
+        write_mesh(path, v, faces=None if self.template is not None else self.faces,
                    template=self.template)
+        self.written.append(path)
+
+    def abort(self) -> None:
+        super().abort()
+        for path in self.written:
+            path.unlink(missing_ok=True)
+        self.written.clear()
+        if self.created:
+            with contextlib.suppress(OSError):  # not empty: something else was put there
+                self.path.rmdir()
 
 
 def open_frame_sink(path: str | os.PathLike[str], faces: np.ndarray,
@@ -446,8 +466,9 @@ def open_frame_sink(path: str | os.PathLike[str], faces: np.ndarray,
     if fps <= 0:
         raise InvalidOptionError(f"fps must be positive, got {fps}")
     if text.endswith(("/", os.sep)) or p.suffix == "" or p.is_dir():
+        created = not p.exists()
         p.mkdir(parents=True, exist_ok=True)
-        return _FolderSink(p, faces, template, fps)
+        return _FolderSink(p, faces, template, fps, created=created)
     kinds = {".npz": _NpzSink, ".pc2": _Pc2Sink, ".glb": _GlbSink}
     cls = kinds.get(p.suffix.lower())
     if cls is None:
