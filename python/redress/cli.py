@@ -16,7 +16,7 @@ import os
 import sys
 import time
 from collections.abc import Sequence
-from contextlib import ExitStack
+from contextlib import ExitStack, suppress
 from importlib import resources
 from pathlib import Path
 from typing import Any, NoReturn
@@ -583,8 +583,10 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     binding = bind(garment, rest, **bind_opts)
     timings["bind"] = _ms(t0)
+    created = not stacked and not out.exists()
     if not stacked:
         out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
     per_pose: list[dict] = []
     done: list[np.ndarray] = []
     report_entries: list[Any] = []
@@ -611,6 +613,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
                 else:
                     path = out / f"{name}.{args.format}"
                     write_mesh(path, result.vertices, template=garment)
+                    written.append(path)
                     entry["output"] = str(path)
                 per_pose.append(entry)
                 if rep is not None:
@@ -618,6 +621,15 @@ def _cmd_batch(args: argparse.Namespace) -> int:
                 bar.update(1)
     except KeyboardInterrupt:
         interrupted = True
+    except BaseException:
+        # A pose refused by the core (collapsed, another size, mirrored: checks the reading
+        # pass does not make) stops the run after earlier chunks were written: leave nothing.
+        for path in written:
+            path.unlink(missing_ok=True)
+        if created:
+            with suppress(OSError):
+                out.rmdir()
+        raise
     wall_s = time.perf_counter() - t_start
     timings["dress"] = 1000.0 * wall_s
     if stacked and done:

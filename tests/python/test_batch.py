@@ -10,7 +10,7 @@ import pytest
 import redress
 from redress.cli import main
 from redress.errors import InvalidMeshError, MeshMismatchError
-from redress.io import read_frames, read_mesh
+from redress.io import read_frames, read_mesh, write_mesh
 
 DATA = Path(redress.__file__).parent / "data" / "female"
 GARMENT, REST, RUN, FIGHT = (DATA / f"{n}.obj"
@@ -126,6 +126,22 @@ def test_batch_cli_checks_every_pose_before_writing(tmp_path: Path, capsys) -> N
     assert main(_batch_args(tmp_path / "x.obj", RUN)) == 2
     assert "must be a .npz file or a folder" in _one_error_line(capsys)
     assert not out.exists() and not (tmp_path / "x.obj").exists()
+
+
+@pytest.mark.parametrize("out_name", ["out", "g.npz"])
+def test_batch_cli_a_pose_refused_in_a_later_chunk_leaves_no_output(
+        tmp_path: Path, capsys, out_name: str) -> None:
+    """Regression (foundation issue, bad input): a pose the core refuses (here a mirror
+    image; a collapsed pose likewise) in a later chunk stopped the run with exit 2 but left
+    the folder output with the poses of the chunks before it."""
+    run = read_mesh(RUN)
+    mirrored = tmp_path / "mirrored.obj"
+    write_mesh(mirrored, run.vertices * [-1.0, 1.0, 1.0], faces=run.faces)
+    out = tmp_path / out_name
+    args = _batch_args(out, RUN, FIGHT, mirrored) + ["--chunk", "1"]
+    assert main(args) == 2
+    assert "pose 2: posed body is a mirror image" in _one_error_line(capsys)
+    assert not out.exists()
 
 
 def test_batch_cli_interrupt_keeps_poses_done(tmp_path: Path, monkeypatch) -> None:
