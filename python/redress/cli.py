@@ -222,6 +222,7 @@ def _cmd_dress(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
+    from .api import check_handedness
     from .io.mesh import read_mesh
     from .quality import figures_for_vertices, signed_distance
     from .report import ReportEntry, compare_report, write_fit_report
@@ -230,6 +231,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     garment = read_mesh(args.garment)
     rest = read_mesh(args.body_rest)
     body_v = _posed(args.body_posed, rest)
+    check_handedness(body_v, rest, f"posed body {args.body_posed}")
     body_f = rest.faces
     mask = _read_mask(args.self_contact, len(body_v))
     if args.compare:

@@ -430,6 +430,20 @@ def test_report_and_compare(tmp_path: Path) -> None:
     assert figs["makehuman"]["inside"] > figs["redress"]["inside"]
 
 
+def test_report_refuses_a_mirrored_pose(tmp_path: Path, capsys) -> None:
+    """Regression (fit report issue, bad input): a report against a posed body with an axis
+    flipped scored the result against an inside-out body (243 vertices 'inside' for the
+    rest garment); the dressing paths already refused such a pose."""
+    run = read_mesh(RUN)
+    mirrored = tmp_path / "mirrored.obj"
+    write_mesh(mirrored, run.vertices * [-1.0, 1.0, 1.0], faces=run.faces)
+    rdir = tmp_path / "rep"
+    assert main(["report", "--garment", str(GARMENT), "--body-rest", str(REST), "--body-posed",
+                 str(mirrored), "--result", str(GARMENT), "--out", str(rdir)]) == 2
+    assert "mirrored.obj is a mirror image of the rest body" in _one_error_line(capsys)
+    assert not rdir.exists()
+
+
 @pytest.mark.skipif(importlib.util.find_spec("redress.layers") is None,
                     reason="redress.layers (multi-layer / piece binding) is not written yet")
 def test_dress_layers_and_pieces(tmp_path: Path) -> None:
