@@ -100,16 +100,11 @@ def posed_points(body_posed: Any, body_rest: MeshData, what: str = "posed body")
 def check_handedness(vertices: np.ndarray, body_rest: MeshData, what: str = "posed body") -> None:
     """Refuse positions ``(nb, 3)`` of the rest body's triangles that are its mirror image
     (an axis flipped between left- and right-handed exports): the enclosed volume changes
-    sign. The dressing paths have the core make this check; this is for the others (a
-    report scores a result against the pose it is given)."""
-    def volume6(v: np.ndarray) -> float:
-        t = v[body_rest.faces]
-        return float(np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2])).sum())
-
-    if volume6(np.asarray(vertices, dtype=np.float64)) * volume6(body_rest.vertices) < 0.0:
-        raise InvalidMeshError(
-            f"{what} is a mirror image of the rest body (its volume has the other sign): "
-            "an axis flipped between left- and right-handed coordinates?")
+    sign. The dressing paths have the core make this check as they dress; this asks the same
+    core rule for the others (a report scores a result against the pose it is given)."""
+    _call(_core.check_handedness, np.ascontiguousarray(body_rest.vertices, dtype=np.float64),
+          np.ascontiguousarray(body_rest.faces, dtype=np.int64),
+          np.ascontiguousarray(vertices, dtype=np.float64), what)
 
 
 def _call(fn, *args, **kwargs):

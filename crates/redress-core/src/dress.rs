@@ -266,7 +266,7 @@ impl Binding {
         state.body.set_positions(posed, "posed body")?;
         check_collapsed(&state.body, "posed body")?;
         check_scale(&self.body, &state.body, "posed body")?;
-        check_handedness(&self.body, &state.body, "posed body")?;
+        crate::mesh::check_handedness(&self.body.mesh, &state.body.mesh.positions, "posed body")?;
         for (k, (l, p)) in state.layers.iter_mut().zip(layers).enumerate() {
             l.set_positions(p, &format!("posed layer {k}"))?;
         }
@@ -1150,33 +1150,6 @@ fn check_scale(rest: &Surface, posed: &Surface, what: &str) -> Result<()> {
         return Err(Error::InvalidMesh(format!(
             "{what} has edges {ratio:.3}× as long as the rest body's on average: not a pose \
              of that body (another unit, or a collapsed export?)"
-        )));
-    }
-    Ok(())
-}
-
-/// Six times the signed volume the triangles of `s` enclose (positive for a closed mesh
-/// wound counter-clockwise seen from outside; a hole changes it little).
-fn signed_volume6(s: &Surface) -> f64 {
-    (0..s.mesh.faces.len())
-        .map(|t| {
-            let [a, b, c] = s.mesh.corners(t);
-            a.dot(b.cross(c))
-        })
-        .sum()
-}
-
-/// Refuse a pose that is the rest body's mirror image: a pose turns and bends the limbs
-/// but keeps the body's handedness, so the enclosed volume keeps its sign. A mirrored pose
-/// (one axis flipped, as between left- and right-handed exports) was dressed without a
-/// word into a garment turned inside out: 10 cm from the mirror image of the right dress
-/// (female_sportsuit01 × run01 with x flipped).
-fn check_handedness(rest: &Surface, posed: &Surface, what: &str) -> Result<()> {
-    let (r, p) = (signed_volume6(rest), signed_volume6(posed));
-    if r * p < 0.0 {
-        return Err(Error::InvalidMesh(format!(
-            "{what} is a mirror image of the rest body (its volume has the other sign): \
-             an axis flipped between left- and right-handed coordinates?"
         )));
     }
     Ok(())

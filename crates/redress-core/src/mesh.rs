@@ -183,6 +183,36 @@ pub fn edge_lengths(positions: &[DVec3], edges: &[[u32; 2]]) -> Vec<f64> {
         .collect()
 }
 
+/// Six times the signed volume the triangles `faces` `(m, 3)` of `positions` `(n, 3)`
+/// enclose (positive for a closed mesh wound counter-clockwise seen from outside; a hole
+/// changes it little).
+pub fn signed_volume6(positions: &[DVec3], faces: &[[u32; 3]]) -> f64 {
+    faces
+        .iter()
+        .map(|f| {
+            let [a, b, c] = f.map(|k| positions[k as usize]);
+            a.dot(b.cross(c))
+        })
+        .sum()
+}
+
+/// Refuse `posed` `(n, 3)`, positions of `rest`'s triangles, when it is `rest`'s mirror
+/// image: a pose turns and bends the limbs but keeps the body's handedness, so the enclosed
+/// volume keeps its sign. A mirrored pose (one axis flipped, as between left- and
+/// right-handed exports) was dressed without a word into a garment turned inside out: 10 cm
+/// from the mirror image of the right dress (female_sportsuit01 × run01 with x flipped).
+pub fn check_handedness(rest: &TriMesh, posed: &[DVec3], what: &str) -> Result<()> {
+    let r = signed_volume6(&rest.positions, &rest.faces);
+    let p = signed_volume6(posed, &rest.faces);
+    if r * p < 0.0 {
+        return Err(Error::InvalidMesh(format!(
+            "{what} is a mirror image of the rest body (its volume has the other sign): \
+             an axis flipped between left- and right-handed coordinates?"
+        )));
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -563,6 +563,29 @@ fn signed_distance<'py>(
     Ok((d.into_pyarray(py), t.into_pyarray(py), to_py(py, &c)?))
 }
 
+/// Refuse `posed` `(n, 3)`, positions of the rest body's triangles, that are the rest
+/// body's mirror image (the core's rule, for the paths that do not dress: a report).
+#[pyfunction]
+fn check_handedness(
+    py: Python<'_>,
+    vertices: PyReadonlyArray2<'_, f64>,
+    faces_: PyReadonlyArray2<'_, i64>,
+    posed: PyReadonlyArray2<'_, f64>,
+    what: &str,
+) -> PyResult<()> {
+    let m = mesh(&vertices, &faces_, "rest body")?;
+    let p = points(&posed, what)?;
+    if p.len() != m.positions.len() {
+        return Err(err(core::Error::Mismatch(format!(
+            "{what} has {} vertices but the rest body has {}",
+            p.len(),
+            m.positions.len()
+        ))));
+    }
+    let what = what.to_string();
+    run(py, move || core::mesh::check_handedness(&m, &p, &what))
+}
+
 /// Generalized winding number of a mesh at `points` `(p, 3)` → `(p,)`.
 #[pyfunction]
 fn winding_number<'py>(
@@ -797,6 +820,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("CoreError", m.py().get_type::<CoreError>())?;
     m.add_class::<Binding>()?;
     m.add_function(wrap_pyfunction!(signed_distance, m)?)?;
+    m.add_function(wrap_pyfunction!(check_handedness, m)?)?;
     m.add_function(wrap_pyfunction!(winding_number, m)?)?;
     m.add_function(wrap_pyfunction!(segments_cross, m)?)?;
     m.add_function(wrap_pyfunction!(position_adjust, m)?)?;
