@@ -378,7 +378,7 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
         reports = [SequenceReport(Path(args.report_dir) / d if layered else args.report_dir, n,
                                   len(frames), samples=args.report_frames, fps=args.fps)
                    for d, n in zip(folders, names)]
-    sinks = [open_frame_sink(o, m.faces, template=m, fps=args.fps)
+    sinks = [open_frame_sink(o, m.faces, template=m, fps=args.fps, meters_per_unit=scale)
              for o, m in zip(outputs, meshes)]
     t_start = time.perf_counter()
     prev: list[Any] = [None] * len(outputs)
@@ -501,6 +501,7 @@ class _Poses:
 
     def __init__(self, paths: Sequence[str], n_vertices: int, faces: np.ndarray) -> None:
         from .io.frames import read_frames
+        from .io.usd import USD_SUFFIXES
 
         self.items: list[tuple[str, str, Any, int]] = []  # (name, source, frames, index)
         for path in paths:
@@ -508,7 +509,7 @@ class _Poses:
             p = Path(path)
             if p.is_dir():
                 names = [Path(n).stem for n in frames.names]
-            elif p.suffix.lower() in (".npz", ".npy", ".pc2") and len(frames) > 1:
+            elif p.suffix.lower() in (".npz", ".npy", ".pc2", *USD_SUFFIXES) and len(frames) > 1:
                 names = [f"{p.stem}_{i:04d}" for i in range(len(frames))]
             else:
                 names = [p.stem]
@@ -796,7 +797,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--body-rest", required=True, metavar="R", help="rest body mesh")
     p.add_argument("--poses", required=True, nargs="+", metavar="P",
                    help="posed bodies: mesh files, folders of OBJ/PLY, or .npz ('vertices') "
-                   "/ .npy / .pc2 stacks")
+                   "/ .npy / .pc2 / .usd stacks")
     p.add_argument("--output", required=True, metavar="OUT",
                    help="folder (one mesh per pose) or .npz")
     p.add_argument("--format", choices=("obj", "ply"), default="obj",
@@ -830,15 +831,16 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sequence", help="dress garment(s) onto a sequence of body frames",
                        description="Dress frame after frame (warm-started); the output "
-                       "suffix picks the format: .npz, .pc2, .glb or a folder of OBJ. "
+                       "suffix picks the format: .npz, .pc2, .glb, .usda or a folder of OBJ. "
                        "Several --garment are layers, inner first, one --output each.")
     p.add_argument("--garment", action="append", required=True, metavar="G",
                    help="garment at rest (repeat for layers, inner first)")
     p.add_argument("--body-rest", required=True, metavar="R", help="rest body mesh")
     p.add_argument("--frames", required=True, metavar="F",
-                   help="body frames: .npz ('vertices'), .npy, .pc2 or a folder of OBJ/PLY")
+                   help="body frames: .npz ('vertices'), .npy, .pc2, .usd (needs usd-core) "
+                   "or a folder of OBJ/PLY")
     p.add_argument("--output", action="append", required=True, metavar="OUT",
-                   help=".npz, .pc2, .glb or folder (one per --garment)")
+                   help=".npz, .pc2, .glb, .usda or folder (one per --garment)")
     p.add_argument("--split-pieces", action="store_true",
                    help="split one garment into its connected pieces, layered")
     p.add_argument("--no-inner-yield", action="store_true",

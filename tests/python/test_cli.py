@@ -176,7 +176,7 @@ def _sequence_args(frames: Path, out: Path, report: Path | None = None) -> list[
     return args + (["--report", str(report)] if report else [])
 
 
-@pytest.mark.parametrize("suffix", [".npz", ".pc2", ".glb"])
+@pytest.mark.parametrize("suffix", [".npz", ".pc2", ".glb", ".usda"])
 def test_sequence_formats(tmp_path: Path, frames_npz: Path, suffix: str) -> None:
     out, rep = tmp_path / f"garment{suffix}", tmp_path / "seq.json"
     assert main(_sequence_args(frames_npz, out, rep)) == 0
@@ -186,6 +186,10 @@ def test_sequence_formats(tmp_path: Path, frames_npz: Path, suffix: str) -> None
         assert len(frames) == 3 and frames[2].shape == (n, 3)
     elif suffix == ".pc2":
         assert read_pc2(out).shape == (3, n, 3)
+    elif suffix == ".usda":
+        assert out.read_text().startswith("#usda 1.0")
+        if importlib.util.find_spec("pxr") is not None:
+            assert read_frames(out).n_vertices == n and len(read_frames(out)) == 3
     else:
         g = pygltflib.GLTF2.load(str(out))
         assert len(g.meshes[0].primitives[0].targets) == 2  # frames after the base
@@ -322,7 +326,7 @@ def test_sequence_interrupt_keeps_frames_done(tmp_path: Path, frames_npz: Path,
     assert json.loads(rep.read_text())["interrupted"] is True
 
 
-@pytest.mark.parametrize("out_name", ["frames_out", "g.npz", "g.pc2", "g.glb"])
+@pytest.mark.parametrize("out_name", ["frames_out", "g.npz", "g.pc2", "g.glb", "g.usda"])
 def test_sequence_bad_frame_midway_leaves_no_output(tmp_path: Path, capsys,
                                                     out_name: str) -> None:
     """Regression (sequences issue, bad input): a folder of frames whose third frame holds a

@@ -1,4 +1,4 @@
-"""Frame sequences (npz/npy/pc2/folder) and frame sinks (npz/pc2/glb/folder)."""
+"""Frame sequences (npz/npy/pc2/usd/folder) and frame sinks (npz/pc2/glb/usda/folder)."""
 
 from __future__ import annotations
 
@@ -78,7 +78,7 @@ def test_folder_natural_sort_and_mismatch(tmp_path: Path) -> None:
         read_frames(tmp_path / "empty")
 
 
-@pytest.mark.parametrize("ext", [".npz", ".pc2", ".glb", "/"])
+@pytest.mark.parametrize("ext", [".npz", ".pc2", ".glb", ".usda", "/"])
 def test_sinks_interrupted_keep_frames_done(tmp_path: Path, ext: str) -> None:
     fr = _frames(k=8)
     template = MeshData(fr[0], FACES, np.random.default_rng(3).random((6, 2)),
@@ -99,6 +99,9 @@ def test_sinks_interrupted_keep_frames_done(tmp_path: Path, ext: str) -> None:
         np.testing.assert_allclose(np.stack(list(read_frames(path))), expect, atol=1e-6)
     elif ext == ".pc2":
         np.testing.assert_allclose(read_pc2(path), expect, atol=1e-6)
+    elif ext == ".usda":
+        pytest.importorskip("pxr")
+        np.testing.assert_allclose(np.stack(list(read_frames(path))), expect, atol=1e-6)
     elif ext == ".glb":
         g = pygltflib.GLTF2.load(path)
         assert len(g.meshes[0].primitives[0].targets) == 4

@@ -28,6 +28,7 @@ from .atomic import atomic_write
 from .glb import GlbMesh, write_glb
 from .mesh import MESH_SUFFIXES, MeshData, check_same_triangles, read_mesh, write_mesh
 from .pc2 import Pc2Writer, read_pc2
+from .usd import USD_SUFFIXES, UsdaWriter, read_usd_frames
 
 __all__ = [
     "FRAME_FOLDER_SUFFIXES",
@@ -243,7 +244,9 @@ def read_frames(path: str | os.PathLike[str], n_vertices: int | None = None,
         ``.npz`` with key ``vertices`` (frames, n, 3), or without it the one array
         shaped ``(frames, n, 3)`` or ``(n, 3)`` (memory-mapped when stored
         uncompressed, streamed when compressed), ``.npy`` (frames, n, 3) (memory
-        mapped), ``.pc2`` (memory mapped), a folder of numbered ``.obj``/``.ply``
+        mapped), ``.pc2`` (memory mapped), a USD layer (``.usd``/``.usda``/``.usdc``/
+        ``.usdz``: the time samples of its first mesh's points, read with Pixar's
+        ``usd-core`` package), a folder of numbered ``.obj``/``.ply``
         files (natural numeric order: ``frame_2`` before ``frame_10``), or a single
         mesh file (one frame).
     n_vertices
@@ -290,10 +293,12 @@ def _open_frames(p: Path, n_vertices: int | None, faces: np.ndarray | None) -> F
         return _from_array(p, arr, n_vertices)
     if suffix == ".pc2":
         return _from_array(p, read_pc2(p, mmap=True), n_vertices)
+    if suffix in USD_SUFFIXES:
+        return _from_array(p, read_usd_frames(p), n_vertices)
     if suffix in MESH_SUFFIXES:
         return _from_array(p, _mesh_frame(p, faces, n_vertices, f"frames {p}"), n_vertices)
     raise MeshFormatError(f"unsupported frames format {suffix!r} for {p} "
-                          "(use .npz, .npy, .pc2, a mesh file or a folder of meshes)")
+                          "(use .npz, .npy, .pc2, .usd, a mesh file or a folder of meshes)")
 
 
 # ----------------------------------------------------------------------------- sinks
@@ -410,6 +415,27 @@ class _Pc2Sink(FrameSink):
             self.writer.abort()
 
 
+class _UsdSink(FrameSink):
+    """Time-sampled points of one USD mesh, streamed by :class:`UsdaWriter`."""
+
+    def __init__(self, *args: object, meters_per_unit: float = 1.0) -> None:
+        super().__init__(*args)  # type: ignore[arg-type]
+        t = self.template
+        uv = (t.texcoords, t.face_texcoords) if t is not None and t.has_uv else (None, None)
+        self.writer = UsdaWriter(self.path, self.faces, self.fps, meters_per_unit, *uv,
+                                 name=self.path.stem)
+
+    def _append(self, v: np.ndarray) -> None:
+        self.writer.append(v)
+
+    def _commit(self) -> None:
+        self.writer.close()
+
+    def _discard(self) -> None:
+        if not self.writer.closed:
+            self.writer.abort()
+
+
 class _FolderSink(FrameSink):
     """``frame_0000.obj``, ``frame_0001.obj``, ... each written atomically as it comes.
 
@@ -439,7 +465,8 @@ class _FolderSink(FrameSink):
 
 
 def open_frame_sink(path: str | os.PathLike[str], faces: np.ndarray,
-                    template: MeshData | None = None, fps: float = 24.0) -> FrameSink:
+                    template: MeshData | None = None, fps: float = 24.0,
+                    meters_per_unit: float = 1.0) -> FrameSink:
     """Open a writer for (frames, n, 3) garment positions, chosen by ``path``.
 
     Parameters
@@ -447,14 +474,18 @@ def open_frame_sink(path: str | os.PathLike[str], faces: np.ndarray,
     path
         ``.npz`` (keys ``vertices`` (f, n, 3) float32, ``faces``, ``t``), ``.pc2``
         (streamed with :class:`Pc2Writer`), ``.glb`` (morph-target animation at
-        ``fps``), or a folder (no suffix, trailing ``/`` or an existing folder):
-        numbered ``frame_0000.obj`` ... written with ``template`` so UVs survive.
+        ``fps``), ``.usda`` / ``.usd`` (a USD mesh with time-sampled points at ``fps``,
+        UVs from ``template``: :class:`redress.io.usd.UsdaWriter`), or a folder (no
+        suffix, trailing ``/`` or an existing folder): numbered ``frame_0000.obj`` ...
+        written with ``template`` so UVs survive.
     faces : (m, 3) int
         Garment triangles.
     template
         Rest garment whose vertex count, faces and UVs the output keeps.
     fps
-        Frames per second (glb animation timing, npz ``t``).
+        Frames per second (glb animation timing, npz ``t``, USD time codes).
+    meters_per_unit
+        Metres per unit of the positions (USD ``metersPerUnit``).
 
     Returns
     -------
@@ -469,9 +500,13 @@ def open_frame_sink(path: str | os.PathLike[str], faces: np.ndarray,
         created = not p.exists()
         p.mkdir(parents=True, exist_ok=True)
         return _FolderSink(p, faces, template, fps, created=created)
+    if p.suffix.lower() in (".usda", ".usd"):
+        if not (np.isfinite(meters_per_unit) and meters_per_unit > 0):
+            raise InvalidOptionError(f"meters_per_unit must be positive, got {meters_per_unit}")
+        return _UsdSink(p, faces, template, fps, meters_per_unit=meters_per_unit)
     kinds = {".npz": _NpzSink, ".pc2": _Pc2Sink, ".glb": _GlbSink}
     cls = kinds.get(p.suffix.lower())
     if cls is None:
         raise InvalidOptionError(f"unsupported output format {p.suffix!r} for {p} "
-                                 "(use .npz, .pc2, .glb or a folder)")
+                                 "(use .npz, .pc2, .glb, .usda or a folder)")
     return cls(p, faces, template, fps)

@@ -1,0 +1,241 @@
+"""USD point caches: an animated garment as one ``Mesh`` prim with time-sampled points.
+
+Written as USD ASCII (``.usda``; ``.usd`` holds the same text, which every USD reader
+accepts) without any USD library: the layer's ``startTimeCode`` 0, ``endTimeCode``
+``frames − 1``, ``timeCodesPerSecond`` the sequence's rate, ``upAxis`` Y and
+``metersPerUnit`` the meshes' unit; the prim keeps the garment's triangles, its UVs as the
+face-varying primvar ``st`` (OBJ ``vt`` kept as given), and a per-frame ``extent``.
+Blender (File > Import > Universal Scene Description), Houdini, Maya, Omniverse and
+``usdview`` play it. Frames stream to a temporary file, so memory does not grow with the
+sequence; :meth:`UsdaWriter.close` writes the layer atomically, and a run stopped early
+leaves a valid file of the frames written.
+
+Reading (:func:`read_usd_frames`, body frames for ``redress sequence``) needs Pixar's
+``usd-core`` package (``pip install usd-core``): USD's binary crate format has no reader
+here.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import shutil
+from pathlib import Path
+from typing import IO, Self
+
+import numpy as np
+
+from ..errors import InvalidMeshError, MeshFormatError, MeshMismatchError
+from .atomic import atomic_write, temp_sibling
+
+__all__ = ["USD_SUFFIXES", "UsdaWriter", "read_usd_frames", "usd_identifier", "write_usda"]
+
+#: Suffixes read as USD layers (``.usda`` and ``.usd`` are also written).
+USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
+
+
+def usd_identifier(name: str) -> str:
+    """``name`` as a valid USD prim name (letters, digits, ``_``; not starting with a digit)."""
+    s = re.sub(r"[^A-Za-z0-9_]", "_", name) or "garment"
+    return f"_{s}" if s[0].isdigit() else s
+
+
+def _tuples(a: np.ndarray) -> str:
+    """``(k, d)`` values as USD tuples ``[(x, y, z), ...]`` at float32 precision (``%.9g``
+    reads back to the same float32)."""
+    rows = a.astype(np.float32).astype(np.float64)
+    fmt = "(" + ", ".join(["%.9g"] * rows.shape[1]) + ")"
+    return "[" + ", ".join(fmt % tuple(r) for r in rows) + "]"
+
+
+def _ints(a: np.ndarray) -> str:
+    return "[" + ", ".join(map(str, np.asarray(a, dtype=np.int64).ravel().tolist())) + "]"
+
+
+class UsdaWriter:
+    """Append garment frames ``(n, 3)`` to a USD ASCII layer, one at a time.
+
+    Parameters
+    ----------
+    path
+        Output ``.usda`` / ``.usd`` file.
+    faces : (m, 3) int
+        Triangles (0-based vertex indices).
+    fps
+        Frames per second (``timeCodesPerSecond``); frame ``k`` is time code ``k``.
+    meters_per_unit
+        Metres per unit of the positions (the layer's ``metersPerUnit``).
+    texcoords, face_texcoords : (k, 2) float, (m, 3) int, optional
+        UVs and each triangle corner's index into them (written as ``primvars:st``).
+    name
+        Prim name (made a valid USD identifier).
+
+    Frames go to a temporary file next to ``path``; :meth:`close` writes the layer
+    atomically (nothing if no frame was appended), :meth:`abort` leaves ``path`` alone.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], faces: np.ndarray, fps: float = 24.0,
+                 meters_per_unit: float = 1.0, texcoords: np.ndarray | None = None,
+                 face_texcoords: np.ndarray | None = None, name: str = "garment") -> None:
+        self.path = Path(path)
+        self.faces = np.asarray(faces, dtype=np.int64)
+        if self.faces.ndim != 2 or self.faces.shape[1] != 3:
+            raise MeshMismatchError(f"{self.path}: faces must be (m, 3), got {self.faces.shape}")
+        if not (np.isfinite(fps) and fps > 0 and np.isfinite(meters_per_unit)
+                and meters_per_unit > 0):
+            raise ValueError(f"fps and meters_per_unit must be positive, got {fps}, "
+                             f"{meters_per_unit}")
+        self.fps = float(fps)
+        self.meters_per_unit = float(meters_per_unit)
+        self.uv = None
+        if texcoords is not None and face_texcoords is not None:
+            self.uv = (np.asarray(texcoords, dtype=np.float64),
+                       np.asarray(face_texcoords, dtype=np.int64))
+        self.name = usd_identifier(name)
+        self.num_points: int | None = None
+        self.num_frames = 0
+        self._extents: list[np.ndarray] = []
+        fd, self._tmp = temp_sibling(self.path)
+        self._file: IO[str] = os.fdopen(fd, "w", encoding="utf-8", newline="\n")
+
+    @property
+    def closed(self) -> bool:
+        """True once the layer was written or discarded."""
+        return self._file.closed
+
+    def append(self, frame: np.ndarray) -> None:
+        """Append one frame of positions ``(n, 3)`` (float32 precision in the file)."""
+        if self.closed:
+            raise ValueError(f"UsdaWriter for {self.path} is closed")
+        v = np.asarray(frame, dtype=np.float64)
+        n = self.num_points if self.num_points is not None else len(v)
+        if v.shape != (n, 3) or (self.faces.size and int(self.faces.max()) >= n):
+            raise MeshMismatchError(f"{self.path}: frame {self.num_frames} has shape {v.shape}, "
+                                    f"expected ({n}, 3) for the faces given")
+        if not np.isfinite(v).all():
+            raise InvalidMeshError(f"{self.path}: frame {self.num_frames} is not finite")
+        v32 = v.astype(np.float32)
+        self.num_points = n
+        self._file.write(f"            {self.num_frames}: {_tuples(v32)},\n")
+        self._extents.append(np.stack([v32.min(axis=0), v32.max(axis=0)]))
+        self.num_frames += 1
+
+    def _layer_head(self) -> str:
+        last = max(self.num_frames - 1, 0)
+        return (
+            "#usda 1.0\n(\n"
+            f'    defaultPrim = "{self.name}"\n'
+            '    doc = "Garment dressed by redress: points sampled once per frame"\n'
+            f"    endTimeCode = {last}\n"
+            f"    metersPerUnit = {self.meters_per_unit:.17g}\n"
+            "    startTimeCode = 0\n"
+            f"    timeCodesPerSecond = {self.fps:.17g}\n"
+            '    upAxis = "Y"\n)\n\n'
+            f'def Mesh "{self.name}"\n{{\n'
+            "    float3[] extent.timeSamples = {\n"
+            + "".join(f"        {k}: {_tuples(e)},\n" for k, e in enumerate(self._extents))
+            + "    }\n"
+            f"    int[] faceVertexCounts = {_ints(np.full(len(self.faces), 3))}\n"
+            f"    int[] faceVertexIndices = {_ints(self.faces)}\n"
+            '    uniform token orientation = "rightHanded"\n'
+            "    point3f[] points.timeSamples = {\n"
+        )
+
+    def _layer_tail(self) -> str:
+        tail = "    }\n"
+        if self.uv is not None:
+            st, idx = self.uv
+            tail += (f"    texCoord2f[] primvars:st = {_tuples(st)} (\n"
+                     '        interpolation = "faceVarying"\n    )\n'
+                     f"    int[] primvars:st:indices = {_ints(idx)}\n")
+        return tail + '    uniform token subdivisionScheme = "none"\n}\n'
+
+    def close(self) -> None:
+        """Write the layer atomically (idempotent; nothing if no frame was appended)."""
+        if self.closed:
+            return
+        try:
+            self._file.close()
+            if self.num_frames:
+                with atomic_write(self.path, "w") as out, open(self._tmp, encoding="utf-8") as f:
+                    out.write(self._layer_head())
+                    shutil.copyfileobj(f, out)
+                    out.write(self._layer_tail())
+        finally:
+            with contextlib.suppress(OSError):
+                self._tmp.unlink()
+
+    def abort(self) -> None:
+        """Discard the frames; ``path`` is left untouched."""
+        self._file.close()
+        with contextlib.suppress(OSError):
+            self._tmp.unlink()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        if exc_type is not None and self.num_frames == 0:
+            self.abort()
+        else:
+            self.close()
+
+    def __del__(self) -> None:  # never leave a stray temporary behind
+        if getattr(self, "_file", None) is not None and not self._file.closed:
+            self.abort()
+
+
+def write_usda(path: str | os.PathLike[str], frames: np.ndarray, faces: np.ndarray,
+               fps: float = 24.0, meters_per_unit: float = 1.0,
+               texcoords: np.ndarray | None = None, face_texcoords: np.ndarray | None = None,
+               name: str = "garment") -> None:
+    """Write ``frames`` ``(f, n, 3)`` (or one ``(n, 3)`` mesh) as a USD ASCII layer."""
+    a = np.asarray(frames, dtype=np.float64)
+    if a.ndim == 2:
+        a = a[None]
+    if a.ndim != 3 or a.shape[0] == 0:
+        raise MeshMismatchError(f"{path}: frames must be (f, n, 3) with f > 0, got {a.shape}")
+    w = UsdaWriter(path, faces, fps, meters_per_unit, texcoords, face_texcoords, name)
+    try:
+        for v in a:
+            w.append(v)
+    except BaseException:
+        w.abort()
+        raise
+    w.close()
+
+
+def read_usd_frames(path: str | os.PathLike[str]) -> np.ndarray:
+    """Every time sample of the points of the first ``Mesh`` in a USD layer, ``(f, n, 3)``
+    float64 in the layer's own unit (one frame if the points are not animated).
+
+    Raises
+    ------
+    MeshFormatError
+        Without the ``usd-core`` package, for a file USD cannot open, without a mesh, or
+        with a point count that changes over time.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise MeshFormatError(f"USD file not found: {p}")
+    try:
+        from pxr import Usd, UsdGeom
+    except ImportError:
+        raise MeshFormatError(f"{p}: reading USD needs Pixar's usd-core package "
+                              "(pip install usd-core)") from None
+    try:
+        stage = Usd.Stage.Open(str(p))
+    except Exception as exc:  # pxr raises Tf.ErrorException, a plain Exception subclass
+        raise MeshFormatError(f"{p}: not a USD layer USD can open ({exc})".strip()) from None
+    mesh = next((UsdGeom.Mesh(q) for q in stage.Traverse() if q.IsA(UsdGeom.Mesh)), None)
+    if mesh is None:
+        raise MeshFormatError(f"{p}: no Mesh prim in the layer")
+    attr = mesh.GetPointsAttr()
+    times = attr.GetTimeSamples() or [Usd.TimeCode.Default()]
+    frames = [np.asarray(attr.Get(t), dtype=np.float64) for t in times]
+    counts = {f.shape for f in frames}
+    if len(counts) != 1 or frames[0].ndim != 2 or frames[0].shape[1] != 3:
+        raise MeshFormatError(f"{p}: {mesh.GetPath()} points have shapes {sorted(counts)} "
+                              "over its time samples (one (n, 3) shape expected)")
+    return np.stack(frames)

@@ -1,0 +1,123 @@
+"""USD point caches: the ASCII writer checked by Pixar's own reader and validators."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from redress.errors import InvalidMeshError, MeshFormatError, MeshMismatchError
+from redress.io import UsdaWriter, read_frames, read_mesh, read_usd_frames, write_usda
+from redress.io.usd import usd_identifier
+
+DATA = Path(__file__).resolve().parents[2] / "python" / "redress" / "data" / "female"
+FACES = np.array([[0, 1, 2], [0, 2, 3]])
+
+
+def _frames(k: int = 5, n: int = 4, seed: int = 1) -> np.ndarray:
+    return np.random.default_rng(seed).normal(size=(k, n, 3))
+
+
+def test_usda_read_back_by_pixar_usd(tmp_path: Path) -> None:
+    """Every frame's points, the triangles, the UVs, the extents and the layer's timing
+    and unit as USD itself reads them (the bundled garment, which has UVs)."""
+    pxr = pytest.importorskip("pxr")
+    from pxr import Usd, UsdGeom, UsdValidation
+
+    g = read_mesh(DATA / "female_sportsuit01.obj")
+    frames = np.stack([g.vertices + [0.0, 0.01 * k, 0.0] for k in range(4)])
+    path = tmp_path / "shirt.usda"
+    write_usda(path, frames, g.faces, fps=30, meters_per_unit=0.01, texcoords=g.texcoords,
+               face_texcoords=g.face_texcoords, name="female_sportsuit01")
+    stage = Usd.Stage.Open(str(path))
+    assert (stage.GetStartTimeCode(), stage.GetEndTimeCode()) == (0, 3)
+    assert stage.GetTimeCodesPerSecond() == 30
+    assert UsdGeom.GetStageUpAxis(stage) == "Y"
+    assert UsdGeom.GetStageMetersPerUnit(stage) == pytest.approx(0.01)
+    mesh = UsdGeom.Mesh(stage.GetDefaultPrim())
+    assert mesh.GetPath() == pxr.Sdf.Path("/female_sportsuit01")
+    np.testing.assert_array_equal(np.asarray(mesh.GetFaceVertexCountsAttr().Get()), 3)
+    np.testing.assert_array_equal(np.asarray(mesh.GetFaceVertexIndicesAttr().Get()),
+                                  g.faces.ravel())
+    assert list(mesh.GetPointsAttr().GetTimeSamples()) == [0, 1, 2, 3]
+    for k in range(4):
+        pts = np.asarray(mesh.GetPointsAttr().Get(k))
+        np.testing.assert_array_equal(pts, frames[k].astype(np.float32))
+        ext = np.asarray(mesh.GetExtentAttr().Get(k))
+        np.testing.assert_array_equal(ext, [pts.min(axis=0), pts.max(axis=0)])
+    st = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("st")
+    assert st.GetInterpolation() == "faceVarying"
+    np.testing.assert_array_equal(np.asarray(st.GetIndices()), g.face_texcoords.ravel())
+    np.testing.assert_allclose(np.asarray(st.Get()), g.texcoords, atol=1e-7)
+    validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
+    errors = UsdValidation.ValidationContext(validators).Validate(stage)
+    assert not errors, [e.GetMessage() for e in errors]
+    np.testing.assert_array_equal(read_usd_frames(path), frames.astype(np.float32))
+
+
+def test_usda_body_frames_read_as_a_sequence(tmp_path: Path) -> None:
+    pytest.importorskip("pxr")
+    fr = _frames()
+    write_usda(tmp_path / "body.usd", fr, FACES)
+    seq = read_frames(tmp_path / "body.usd", n_vertices=4)
+    assert len(seq) == 5
+    np.testing.assert_allclose(np.stack(list(seq)), fr, atol=1e-6)
+    with pytest.raises(MeshMismatchError, match="5"):
+        read_frames(tmp_path / "body.usd", n_vertices=5)
+    write_usda(tmp_path / "one.usda", fr[0], FACES)  # a single mesh: one frame
+    assert len(read_frames(tmp_path / "one.usda")) == 1
+
+
+def test_usda_layer_text(tmp_path: Path) -> None:
+    """The layer as text (no USD library needed): header, one time sample per frame."""
+    p = tmp_path / "a.usda"
+    with UsdaWriter(p, FACES, fps=25, name="3d shirt-v2") as w:
+        for v in _frames(k=3):
+            w.append(v)
+    text = p.read_text()
+    assert text.startswith("#usda 1.0\n(")
+    for line in ('defaultPrim = "_3d_shirt_v2"', "endTimeCode = 2", "timeCodesPerSecond = 25",
+                 'upAxis = "Y"', 'def Mesh "_3d_shirt_v2"', "faceVertexIndices = [0, 1, 2, 0, 2, 3]"):
+        assert line in text, line
+    body = text.split("points.timeSamples = {")[1]
+    assert [ln.split(":")[0].strip() for ln in body.splitlines() if ": [(" in ln] == ["0", "1", "2"]
+    assert usd_identifier("") == "garment" and usd_identifier("ok_1") == "ok_1"
+
+
+def test_usda_writer_refuses_bad_frames_and_leaves_nothing(tmp_path: Path) -> None:
+    p = tmp_path / "x.usda"
+    w = UsdaWriter(p, FACES)
+    with pytest.raises(MeshMismatchError, match="frame 0"):
+        w.append(np.zeros((3, 3)))  # face index 3 past the vertices
+    bad = np.zeros((4, 3))
+    bad[2, 1] = np.nan
+    with pytest.raises(InvalidMeshError, match="frame 0 is not finite"):
+        w.append(bad)
+    w.close()  # no frame: no file
+    assert not list(tmp_path.iterdir())
+    with pytest.raises(RuntimeError), UsdaWriter(p, FACES):
+        raise RuntimeError
+    assert not list(tmp_path.iterdir())
+    with pytest.raises(ValueError, match="positive"):
+        UsdaWriter(p, FACES, fps=0)
+    with pytest.raises(MeshMismatchError):
+        write_usda(p, np.zeros((0, 4, 3)), FACES)
+    assert not list(tmp_path.iterdir())
+
+
+def test_reading_usd_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    with pytest.raises(MeshFormatError, match="not found"):
+        read_usd_frames(tmp_path / "missing.usd")
+    write_usda(tmp_path / "a.usda", _frames(k=2), FACES)
+    monkeypatch.setitem(sys.modules, "pxr", None)  # as without usd-core
+    with pytest.raises(MeshFormatError, match="pip install usd-core"):
+        read_usd_frames(tmp_path / "a.usda")
+    monkeypatch.undo()
+    pytest.importorskip("pxr")
+    (tmp_path / "junk.usda").write_text("not a layer\n")
+    with pytest.raises(MeshFormatError, match="junk.usda"):
+        read_usd_frames(tmp_path / "junk.usda")
+    (tmp_path / "empty.usda").write_text('#usda 1.0\n\ndef Xform "x"\n{\n}\n')
+    with pytest.raises(MeshFormatError, match="no Mesh"):
+        read_usd_frames(tmp_path / "empty.usda")
