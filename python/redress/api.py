@@ -234,10 +234,11 @@ class DressResult:
     binding: Binding = field(repr=False)
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write the dressed garment (OBJ keeps the garment's UVs and faces)."""
+        """Write the dressed garment (OBJ and USD keep the garment's UVs and faces)."""
         from .io.mesh import write_mesh
 
-        write_mesh(path, self.vertices, template=self.binding.garment)
+        write_mesh(path, self.vertices, template=self.binding.garment,
+                   meters_per_unit=self.binding.unit_scale)
 
     def maps(self):
         """Per-vertex fit maps (curvature, strain, signed distance): a ``FitMaps``."""

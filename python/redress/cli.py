@@ -146,15 +146,15 @@ def _check_outputs(garments: list[str], outputs: list[str]) -> None:
 
 def _cmd_dress(args: argparse.Namespace) -> int:
     from .api import bind
-    from .io.mesh import MESH_SUFFIXES, read_mesh, write_mesh
+    from .io.mesh import WRITE_SUFFIXES, read_mesh, write_mesh
     from .quality import figures
 
     garments, outputs = args.garment, args.output
     _check_outputs(garments, outputs)
     for o in outputs:  # before any work: a dress is not wasted on a file it cannot write
-        if Path(o).suffix.lower() not in MESH_SUFFIXES:
+        if Path(o).suffix.lower() not in WRITE_SUFFIXES:
             raise InvalidOptionError(f"unsupported output format {Path(o).suffix!r} for {o} "
-                                     f"(use one of {', '.join(MESH_SUFFIXES)})")
+                                     f"(use one of {', '.join(WRITE_SUFFIXES)})")
     if args.split_pieces and len(garments) != 1:
         raise InvalidOptionError("--split-pieces takes exactly one --garment")
     timings: dict[str, float] = {}
@@ -187,7 +187,8 @@ def _cmd_dress(args: argparse.Namespace) -> int:
     timings["figures"] = _ms(t0)
     t0 = time.perf_counter()
     for mesh, result, out in zip(meshes, results, outputs):
-        write_mesh(out, result.vertices, template=mesh)
+        write_mesh(out, result.vertices, template=mesh,
+                   meters_per_unit=result.binding.unit_scale)
     timings["write"] = _ms(t0)
     pose = Path(args.body_posed).stem
     names = [Path(g).stem for g in garments]
@@ -615,7 +616,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
                     done.append(result.vertices.astype(np.float32))
                 else:
                     path = out / f"{name}.{args.format}"
-                    write_mesh(path, result.vertices, template=garment)
+                    write_mesh(path, result.vertices, template=garment,
+                               meters_per_unit=binding.unit_scale)
                     written.append(path)
                     entry["output"] = str(path)
                 per_pose.append(entry)
@@ -800,8 +802,9 @@ def _parser() -> argparse.ArgumentParser:
                    "/ .npy / .pc2 / .usd stacks")
     p.add_argument("--output", required=True, metavar="OUT",
                    help="folder (one mesh per pose) or .npz")
-    p.add_argument("--format", choices=("obj", "ply"), default="obj",
-                   help="mesh format in an output folder (default obj; keeps faces, UVs)")
+    p.add_argument("--format", choices=("obj", "ply", "usda"), default="obj",
+                   help="mesh format in an output folder (default obj; obj and usda keep "
+                   "faces and UVs)")
     p.add_argument("--report", metavar="REPORT.json", help="per-pose figures and summary")
     p.add_argument("--figures", action="store_true",
                    help="also score every pose (crossing edges, cusps, clearance; a "

@@ -121,3 +121,70 @@ def test_reading_usd_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> 
     (tmp_path / "empty.usda").write_text('#usda 1.0\n\ndef Xform "x"\n{\n}\n')
     with pytest.raises(MeshFormatError, match="no Mesh"):
         read_usd_frames(tmp_path / "empty.usda")
+
+
+def test_usd_mesh_round_trip_and_polygons(tmp_path: Path) -> None:
+    """A garment written by ``write_mesh`` reads back with its triangles and UVs; a USD
+    mesh of quads (authored with USD itself, UVs per vertex) is split into fans."""
+    pytest.importorskip("pxr")
+    from pxr import Sdf, Usd, UsdGeom, Vt
+    from redress.io import write_mesh
+
+    g = read_mesh(DATA / "female_sportsuit01.obj")
+    write_mesh(tmp_path / "g.usda", g.vertices, template=g, meters_per_unit=0.01)
+    back = read_mesh(tmp_path / "g.usda")
+    np.testing.assert_allclose(back.vertices, g.vertices, atol=1e-6)
+    np.testing.assert_array_equal(back.faces, g.faces)
+    np.testing.assert_array_equal(back.face_texcoords, g.face_texcoords)
+    np.testing.assert_allclose(back.texcoords, g.texcoords, atol=1e-7)
+
+    stage = Usd.Stage.CreateNew(str(tmp_path / "quads.usda"))
+    m = UsdGeom.Mesh.Define(stage, "/grid")
+    pts = [(x, y, 0.0) for y in range(3) for x in range(3)]
+    quads = [(0, 1, 4, 3), (1, 2, 5, 4), (3, 4, 7, 6), (4, 5, 8, 7)]
+    m.CreatePointsAttr(pts)
+    m.CreateFaceVertexCountsAttr([4] * 4)
+    m.CreateFaceVertexIndicesAttr([i for q in quads for i in q])
+    st = UsdGeom.PrimvarsAPI(m).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray,
+                                              UsdGeom.Tokens.vertex)
+    st.Set(Vt.Vec2fArray([(x / 2, y / 2) for x, y, _ in pts]))
+    stage.GetRootLayer().Save()
+    q = read_mesh(tmp_path / "quads.usda")
+    expect = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+    np.testing.assert_array_equal(q.faces, expect)
+    np.testing.assert_array_equal(q.face_texcoords, expect)
+    np.testing.assert_allclose(q.texcoords[q.faces[5]], np.asarray(pts)[q.faces[5], :2] / 2)
+
+
+def test_dress_and_batch_write_usd(tmp_path: Path) -> None:
+    """``redress dress --output OUT.usda`` and ``redress batch --format usda``: the positions
+    of the OBJ route (to float32); garment and bodies given as USD dress alike (their
+    positions rounded to float32 on the way in, a few vertices move)."""
+    pytest.importorskip("pxr")
+    from redress.cli import main
+    from redress.io import write_mesh
+
+    fast = ["--drape-steps", "0", "--relax-iterations", "0"]
+    garment, rest, run = (DATA / f"{n}.obj" for n in ("female_sportsuit01", "rest", "run01"))
+    args = ["dress", "--garment", str(garment), "--body-rest", str(rest), "--body-posed",
+            str(run), *fast]
+    assert main([*args, "--output", str(tmp_path / "out.usda")]) == 0
+    assert main([*args, "--output", str(tmp_path / "out.obj")]) == 0
+    a, b = read_mesh(tmp_path / "out.usda"), read_mesh(tmp_path / "out.obj")
+    np.testing.assert_allclose(a.vertices, b.vertices, atol=1e-6)
+    np.testing.assert_array_equal(a.face_texcoords, b.face_texcoords)
+    assert main(["batch", "--garment", str(garment), "--body-rest", str(rest), "--poses",
+                 str(run), "--output", str(tmp_path / "batch"), "--format", "usda", *fast,
+                 "--quiet"]) == 0
+    np.testing.assert_allclose(read_mesh(tmp_path / "batch" / "run01.usda").vertices,
+                               b.vertices, atol=1e-6)
+    for src, name in ((garment, "g"), (rest, "rest"), (run, "run01")):
+        m = read_mesh(src)
+        write_mesh(tmp_path / f"{name}.usda", m.vertices, template=m)
+    assert main(["dress", "--garment", str(tmp_path / "g.usda"), "--body-rest",
+                 str(tmp_path / "rest.usda"), "--body-posed", str(tmp_path / "run01.usda"),
+                 *fast, "--output", str(tmp_path / "from_usd.obj")]) == 0
+    # Inputs rounded to float32 move a few vertices the adjustment passes set apart (8 of
+    # 5,391 coordinates by up to 1.2 mm when written); the rest stay within 0.1 mm.
+    d = np.linalg.norm(read_mesh(tmp_path / "from_usd.obj").vertices - b.vertices, axis=1)
+    assert np.percentile(d, 99) < 1e-4 and d.max() < 5e-3, (np.percentile(d, 99), d.max())

@@ -21,11 +21,13 @@ import numpy as np
 from ..errors import InvalidMeshError, MeshFormatError, MeshMismatchError
 from .atomic import atomic_write
 
-__all__ = ["MESH_SUFFIXES", "MeshData", "check_same_triangles", "read_mesh", "validate_mesh",
-           "write_mesh"]
+__all__ = ["MESH_SUFFIXES", "WRITE_SUFFIXES", "MeshData", "check_same_triangles", "read_mesh",
+           "validate_mesh", "write_mesh"]
 
 #: File suffixes :func:`read_mesh` accepts.
-MESH_SUFFIXES = (".obj", ".ply", ".off", ".stl", ".glb", ".gltf")
+MESH_SUFFIXES = (".obj", ".ply", ".off", ".stl", ".glb", ".gltf", ".usd", ".usda", ".usdc", ".usdz")
+#: Mesh suffixes :func:`write_mesh` writes (USD as ASCII only).
+WRITE_SUFFIXES = (".obj", ".ply", ".off", ".stl", ".glb", ".gltf", ".usda", ".usd")
 
 # OBJ statements that carry nothing redress needs; they are skipped silently.
 _OBJ_IGNORED = frozenset([
@@ -309,7 +311,8 @@ def read_mesh(path: str | os.PathLike[str]) -> MeshData:
     path
         ``.obj`` (own parser, exact vertex order and count, UVs kept); ``.ply``
         (ASCII or binary), ``.off``, ``.stl``, ``.glb`` via ``trimesh`` with
-        ``process=False``.
+        ``process=False``; a USD layer (its first mesh, polygons split into fans, UVs
+        kept: :func:`redress.io.usd.read_usd_mesh`, needs ``usd-core``).
 
     Returns
     -------
@@ -328,6 +331,10 @@ def read_mesh(path: str | os.PathLike[str]) -> MeshData:
     suffix = p.suffix.lower()
     if suffix == ".obj":
         return _read_obj(p)
+    if suffix in (".usd", ".usda", ".usdc", ".usdz"):
+        from .usd import read_usd_mesh
+
+        return read_usd_mesh(p)
     if suffix not in MESH_SUFFIXES:
         raise MeshFormatError(
             f"unsupported mesh format {suffix!r} for {p} (use one of {', '.join(MESH_SUFFIXES)})"
@@ -392,6 +399,7 @@ def write_mesh(
     template: MeshData | None = None,
     header: str | None = None,
     colors: np.ndarray | None = None,
+    meters_per_unit: float = 1.0,
 ) -> None:
     """Write a triangle mesh atomically; the format follows the suffix.
 
@@ -399,7 +407,8 @@ def write_mesh(
     ----------
     path
         ``.obj`` (``v``/``vt``/``f v/vt`` text, ``%.9g`` precision), ``.ply`` (binary
-        little endian, float32 positions, optional colours), or any other suffix
+        little endian, float32 positions, optional colours), ``.usda`` / ``.usd`` (a USD
+        mesh, UVs kept: :func:`redress.io.usd.write_usda`), or any other suffix
         ``trimesh`` can export.
     mesh
         A :class:`MeshData`, or an ``(n, 3)`` vertex array.
@@ -412,6 +421,8 @@ def write_mesh(
         Comment lines written at the top (OBJ ``#``, PLY ``comment``).
     colors : (n, 3|4) uint8 or float in [0, 1], optional
         Per-vertex colours (PLY only; ignored by OBJ).
+    meters_per_unit
+        Metres per unit of the positions (USD's ``metersPerUnit``; other formats have none).
 
     Raises
     ------
@@ -448,6 +459,11 @@ def write_mesh(
         data = _ply_bytes(vertices, faces, colors, header)
         with atomic_write(path, "wb") as f:
             f.write(data)
+    elif suffix in (".usda", ".usd"):
+        from .usd import write_usda
+
+        write_usda(path, vertices, faces, meters_per_unit=meters_per_unit, texcoords=texcoords,
+                   face_texcoords=face_texcoords, name=Path(path).stem)
     else:
         import trimesh
 

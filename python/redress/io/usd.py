@@ -10,9 +10,9 @@ Blender (File > Import > Universal Scene Description), Houdini, Maya, Omniverse 
 sequence; :meth:`UsdaWriter.close` writes the layer atomically, and a run stopped early
 leaves a valid file of the frames written.
 
-Reading (:func:`read_usd_frames`, body frames for ``redress sequence``) needs Pixar's
-``usd-core`` package (``pip install usd-core``): USD's binary crate format has no reader
-here.
+Reading (:func:`read_usd_frames`, body frames for ``redress sequence`` and ``batch``;
+:func:`read_usd_mesh`, a garment or a body) needs Pixar's ``usd-core`` package (``pip
+install usd-core``): USD's binary crate format has no reader here.
 """
 
 from __future__ import annotations
@@ -29,7 +29,8 @@ import numpy as np
 from ..errors import InvalidMeshError, MeshFormatError, MeshMismatchError
 from .atomic import atomic_write, temp_sibling
 
-__all__ = ["USD_SUFFIXES", "UsdaWriter", "read_usd_frames", "usd_identifier", "write_usda"]
+__all__ = ["USD_SUFFIXES", "UsdaWriter", "read_usd_frames", "read_usd_mesh", "usd_identifier",
+           "write_usda"]
 
 #: Suffixes read as USD layers (``.usda`` and ``.usd`` are also written).
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
@@ -239,3 +240,67 @@ def read_usd_frames(path: str | os.PathLike[str]) -> np.ndarray:
         raise MeshFormatError(f"{p}: {mesh.GetPath()} points have shapes {sorted(counts)} "
                               "over its time samples (one (n, 3) shape expected)")
     return np.stack(frames)
+
+
+def read_usd_mesh(path: str | os.PathLike[str]):
+    """The first ``Mesh`` of a USD layer as a :class:`redress.io.mesh.MeshData`: its points
+    (the default value, else the first time sample), its polygons split into triangles (fan
+    from each polygon's first corner, in order) and a ``st`` / ``uv`` primvar as UVs.
+
+    Raises
+    ------
+    MeshFormatError
+        Without ``usd-core``, for a file USD cannot open, or without a usable mesh.
+    """
+    from .mesh import MeshData, validate_mesh
+
+    p = Path(path)
+    if not p.is_file():
+        raise MeshFormatError(f"mesh file not found: {p}")
+    try:
+        from pxr import Usd, UsdGeom
+    except ImportError:
+        raise MeshFormatError(f"{p}: reading USD needs Pixar's usd-core package "
+                              "(pip install usd-core)") from None
+    try:
+        stage = Usd.Stage.Open(str(p))
+    except Exception as exc:  # pxr raises Tf.ErrorException, a plain Exception subclass
+        raise MeshFormatError(f"{p}: not a USD layer USD can open ({exc})".strip()) from None
+    mesh = next((UsdGeom.Mesh(q) for q in stage.Traverse() if q.IsA(UsdGeom.Mesh)), None)
+    if mesh is None:
+        raise MeshFormatError(f"{p}: no Mesh prim in the layer")
+    attr = mesh.GetPointsAttr()
+    samples = attr.GetTimeSamples()
+    points = attr.Get(Usd.TimeCode.Default() if not samples else samples[0])
+    counts = mesh.GetFaceVertexCountsAttr().Get()
+    indices = mesh.GetFaceVertexIndicesAttr().Get()
+    if points is None or counts is None or indices is None:
+        raise MeshFormatError(f"{p}: {mesh.GetPath()} has no points or faces")
+    v = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    counts = np.asarray(counts, dtype=np.int64)
+    corners = np.asarray(indices, dtype=np.int64)
+    if (counts < 3).any() or counts.sum() != len(corners):
+        raise MeshFormatError(f"{p}: {mesh.GetPath()} face counts do not match its "
+                              f"{len(corners)} face vertex indices")
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    # Corner positions of each triangle of the fans, as offsets into `corners`.
+    tri = np.array([(s, s + k, s + k + 1) for s, c in zip(starts.tolist(), counts.tolist())
+                    for k in range(1, c - 1)], dtype=np.int64).reshape(-1, 3)
+    faces = corners[tri]
+    out = MeshData(v, faces, path=p)
+    api = UsdGeom.PrimvarsAPI(mesh)
+    pv = next((api.GetPrimvar(n) for n in ("st", "uv") if api.HasPrimvar(n)), None)
+    if pv is not None and pv.Get() is not None:
+        st = np.asarray(pv.Get(), dtype=np.float64).reshape(-1, 2)
+        idx = np.asarray(pv.GetIndices(), dtype=np.int64) if pv.IsIndexed() else None
+        interp = pv.GetInterpolation()
+        if interp == "faceVarying":
+            per_corner = idx if idx is not None else np.arange(len(corners))
+            if len(per_corner) == len(corners):
+                out.texcoords, out.face_texcoords = st, per_corner[tri]
+        elif interp in ("vertex", "varying"):
+            per_vertex = idx if idx is not None else np.arange(len(v))
+            if len(per_vertex) == len(v):
+                out.texcoords, out.face_texcoords = st, per_vertex[faces]
+    validate_mesh(out.vertices, out.faces, str(p))
+    return out
