@@ -188,3 +188,22 @@ def test_dress_and_batch_write_usd(tmp_path: Path) -> None:
     # 5,391 coordinates by up to 1.2 mm when written); the rest stay within 0.1 mm.
     d = np.linalg.norm(read_mesh(tmp_path / "from_usd.obj").vertices - b.vertices, axis=1)
     assert np.percentile(d, 99) < 1e-4 and d.max() < 5e-3, (np.percentile(d, 99), d.max())
+
+
+def test_usd_points_are_read_in_world_space(tmp_path: Path) -> None:
+    """A mesh under a moved and turned parent is read where a viewer shows it."""
+    pytest.importorskip("pxr")
+    from pxr import Gf, Usd, UsdGeom
+
+    stage = Usd.Stage.CreateNew(str(tmp_path / "xf.usda"))
+    root = UsdGeom.Xform.Define(stage, "/root")
+    root.AddTranslateOp().Set(Gf.Vec3d(1.0, 2.0, 3.0))
+    root.AddRotateZOp().Set(90.0)
+    m = UsdGeom.Mesh.Define(stage, "/root/tri")
+    m.CreatePointsAttr([(1, 0, 0), (0, 1, 0), (0, 0, 1)])
+    m.CreateFaceVertexCountsAttr([3])
+    m.CreateFaceVertexIndicesAttr([0, 1, 2])
+    stage.GetRootLayer().Save()
+    expect = np.array([[1.0, 3.0, 3.0], [0.0, 2.0, 3.0], [1.0, 2.0, 4.0]])
+    np.testing.assert_allclose(read_mesh(tmp_path / "xf.usda").vertices, expect, atol=1e-12)
+    np.testing.assert_allclose(read_usd_frames(tmp_path / "xf.usda")[0], expect, atol=1e-12)

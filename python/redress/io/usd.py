@@ -207,9 +207,22 @@ def write_usda(path: str | os.PathLike[str], frames: np.ndarray, faces: np.ndarr
     w.close()
 
 
+def _world(mesh, points, time) -> np.ndarray:
+    """``points`` of ``mesh`` at ``time`` in world space ``(n, 3)`` float64 (the transforms
+    of the prim and its parents applied, as a viewer shows them)."""
+    from pxr import UsdGeom
+
+    v = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    m = np.asarray(UsdGeom.Xformable(mesh.GetPrim()).ComputeLocalToWorldTransform(time))
+    if not np.array_equal(m, np.eye(4)):  # row vectors: p' = [p 1] M
+        v = v @ m[:3, :3] + m[3, :3]
+    return v
+
+
 def read_usd_frames(path: str | os.PathLike[str]) -> np.ndarray:
     """Every time sample of the points of the first ``Mesh`` in a USD layer, ``(f, n, 3)``
-    float64 in the layer's own unit (one frame if the points are not animated).
+    float64 in world space and the layer's own unit (one frame if the points are not
+    animated).
 
     Raises
     ------
@@ -234,7 +247,7 @@ def read_usd_frames(path: str | os.PathLike[str]) -> np.ndarray:
         raise MeshFormatError(f"{p}: no Mesh prim in the layer")
     attr = mesh.GetPointsAttr()
     times = attr.GetTimeSamples() or [Usd.TimeCode.Default()]
-    frames = [np.asarray(attr.Get(t), dtype=np.float64) for t in times]
+    frames = [_world(mesh, attr.Get(t), t) for t in times]
     counts = {f.shape for f in frames}
     if len(counts) != 1 or frames[0].ndim != 2 or frames[0].shape[1] != 3:
         raise MeshFormatError(f"{p}: {mesh.GetPath()} points have shapes {sorted(counts)} "
@@ -244,7 +257,8 @@ def read_usd_frames(path: str | os.PathLike[str]) -> np.ndarray:
 
 def read_usd_mesh(path: str | os.PathLike[str]):
     """The first ``Mesh`` of a USD layer as a :class:`redress.io.mesh.MeshData`: its points
-    (the default value, else the first time sample), its polygons split into triangles (fan
+    in world space (the default value, else the first time sample), its polygons split into
+    triangles (fan
     from each polygon's first corner, in order) and a ``st`` / ``uv`` primvar as UVs.
 
     Raises
@@ -276,7 +290,7 @@ def read_usd_mesh(path: str | os.PathLike[str]):
     indices = mesh.GetFaceVertexIndicesAttr().Get()
     if points is None or counts is None or indices is None:
         raise MeshFormatError(f"{p}: {mesh.GetPath()} has no points or faces")
-    v = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    v = _world(mesh, points, Usd.TimeCode.Default() if not samples else samples[0])
     counts = np.asarray(counts, dtype=np.int64)
     corners = np.asarray(indices, dtype=np.int64)
     if (counts < 3).any() or counts.sum() != len(corners):
