@@ -207,3 +207,66 @@ def test_usd_points_are_read_in_world_space(tmp_path: Path) -> None:
     expect = np.array([[1.0, 3.0, 3.0], [0.0, 2.0, 3.0], [1.0, 2.0, 4.0]])
     np.testing.assert_allclose(read_mesh(tmp_path / "xf.usda").vertices, expect, atol=1e-12)
     np.testing.assert_allclose(read_usd_frames(tmp_path / "xf.usda")[0], expect, atol=1e-12)
+
+
+def _skinned_strip(path: Path) -> np.ndarray:
+    """A UsdSkel 'leg': a strip of 8 points bound to a hip and a knee joint (the knee 1 m
+    up), an animation that turns the knee 90° about z at time 1, and a 3-point 'eye' mesh
+    beside it. Returns the strip's rest points."""
+    from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
+
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdSkel.Root.Define(stage, "/char")
+    skel = UsdSkel.Skeleton.Define(stage, "/char/skel")
+    joints = ["hip", "hip/knee"]
+    knee = Gf.Matrix4d(1).SetTranslate(Gf.Vec3d(0, 1, 0))
+    skel.CreateJointsAttr(joints)
+    skel.CreateBindTransformsAttr([Gf.Matrix4d(1), knee])
+    skel.CreateRestTransformsAttr([Gf.Matrix4d(1), knee])
+    anim = UsdSkel.Animation.Define(stage, "/char/skel/anim")
+    anim.CreateJointsAttr(joints)
+    turn = Gf.Quatf(Gf.Rotation(Gf.Vec3d(0, 0, 1), 90).GetQuat())
+    for t, q in ((0, Gf.Quatf(1, 0, 0, 0)), (1, turn)):
+        anim.CreateTranslationsAttr().Set(Vt.Vec3fArray([(0, 0, 0), (0, 1, 0)]), t)
+        anim.CreateRotationsAttr().Set(Vt.QuatfArray([Gf.Quatf(1, 0, 0, 0), q]), t)
+    anim.CreateScalesAttr().Set(Vt.Vec3hArray([(1, 1, 1), (1, 1, 1)]))
+    UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets(
+        [anim.GetPath()])
+    pts = np.array([(x, y, 0.0) for x in (0.1, -0.1) for y in (0.0, 0.5, 1.5, 2.0)])
+    mesh = UsdGeom.Mesh.Define(stage, "/char/leg")
+    mesh.CreatePointsAttr([tuple(q) for q in pts])
+    mesh.CreateFaceVertexCountsAttr([4, 4, 4])
+    mesh.CreateFaceVertexIndicesAttr([0, 1, 5, 4, 1, 2, 6, 5, 2, 3, 7, 6])
+    binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+    binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
+    binding.CreateJointIndicesPrimvar(False, 1).Set([0 if y < 1 else 1 for y in pts[:, 1]])
+    binding.CreateJointWeightsPrimvar(False, 1).Set([1.0] * len(pts))
+    binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1))
+    eye = UsdGeom.Mesh.Define(stage, "/char/eye")
+    eye.CreatePointsAttr([(0, 3, 0), (0.1, 3, 0), (0, 3.1, 0)])
+    eye.CreateFaceVertexCountsAttr([3])
+    eye.CreateFaceVertexIndicesAttr([0, 1, 2])
+    stage.SetStartTimeCode(0)
+    stage.SetEndTimeCode(1)
+    stage.GetRootLayer().Save()
+    return pts
+
+
+def test_usdskel_avatar_is_posed_by_its_animation(tmp_path: Path) -> None:
+    """Body frames from a UsdSkel avatar: its skinning evaluated at every time code (the
+    knee's points turned about the knee), the body picked by its vertex count among the
+    meshes, the file left as it was; read as a mesh it is the bind pose."""
+    pytest.importorskip("pxr")
+    path = tmp_path / "avatar.usda"
+    rest = _skinned_strip(path)
+    before = path.read_bytes()
+    frames = read_frames(path, n_vertices=8)
+    assert len(frames) == 2
+    np.testing.assert_allclose(frames[0], rest, atol=1e-6)
+    turned = rest.copy()
+    up = rest[:, 1] >= 1  # (x, y) about the knee (0, 1): (x, y - 1) -> (1 - y, x)
+    turned[up, 0], turned[up, 1] = 1.0 - rest[up, 1], 1.0 + rest[up, 0]
+    np.testing.assert_allclose(frames[1], turned, atol=1e-6)
+    assert path.read_bytes() == before
+    np.testing.assert_allclose(read_mesh(path).vertices, rest, atol=1e-7)  # the larger mesh
+    assert len(read_frames(path, n_vertices=3)) == 1  # the eye, not animated

@@ -245,8 +245,9 @@ def read_frames(path: str | os.PathLike[str], n_vertices: int | None = None,
         shaped ``(frames, n, 3)`` or ``(n, 3)`` (memory-mapped when stored
         uncompressed, streamed when compressed), ``.npy`` (frames, n, 3) (memory
         mapped), ``.pc2`` (memory mapped), a USD layer (``.usd``/``.usda``/``.usdc``/
-        ``.usdz``: the time samples of its first mesh's points, read with Pixar's
-        ``usd-core`` package), a folder of numbered ``.obj``/``.ply``
+        ``.usdz``: the time samples of the points of its mesh with ``n_vertices`` points,
+        a UsdSkel avatar posed by its animation; read with Pixar's ``usd-core`` package),
+        a folder of numbered ``.obj``/``.ply``
         files (natural numeric order: ``frame_2`` before ``frame_10``), or a single
         mesh file (one frame).
     n_vertices
@@ -294,7 +295,7 @@ def _open_frames(p: Path, n_vertices: int | None, faces: np.ndarray | None) -> F
     if suffix == ".pc2":
         return _from_array(p, read_pc2(p, mmap=True), n_vertices)
     if suffix in USD_SUFFIXES:
-        return _from_array(p, read_usd_frames(p), n_vertices)
+        return _from_array(p, read_usd_frames(p, n_vertices), n_vertices)
     if suffix in MESH_SUFFIXES:
         return _from_array(p, _mesh_frame(p, faces, n_vertices, f"frames {p}"), n_vertices)
     raise MeshFormatError(f"unsupported frames format {suffix!r} for {p} "

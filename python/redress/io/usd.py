@@ -219,10 +219,54 @@ def _world(mesh, points, time) -> np.ndarray:
     return v
 
 
-def read_usd_frames(path: str | os.PathLike[str]) -> np.ndarray:
-    """Every time sample of the points of the first ``Mesh`` in a USD layer, ``(f, n, 3)``
-    float64 in world space and the layer's own unit (one frame if the points are not
-    animated).
+def _open_stage(p: Path, skinned: bool):
+    """The USD stage of ``p``; with ``skinned``, every UsdSkel-skinned mesh gets its skinning
+    baked into time-sampled points first (in the session layer: the file is not touched)."""
+    if not p.is_file():
+        raise MeshFormatError(f"USD file not found: {p}")
+    try:
+        from pxr import Usd, UsdSkel
+    except ImportError:
+        raise MeshFormatError(f"{p}: reading USD needs Pixar's usd-core package "
+                              "(pip install usd-core)") from None
+    try:
+        stage = Usd.Stage.Open(str(p))
+    except Exception as exc:  # pxr raises Tf.ErrorException, a plain Exception subclass
+        raise MeshFormatError(f"{p}: not a USD layer USD can open ({exc})".strip()) from None
+    if skinned and any(q.IsA(UsdSkel.Root) for q in stage.Traverse()):
+        stage.SetEditTarget(stage.GetSessionLayer())
+        if not UsdSkel.BakeSkinning(stage.Traverse()):
+            raise MeshFormatError(f"{p}: its UsdSkel skinning could not be evaluated")
+    return stage
+
+
+def _pick_mesh(stage, p: Path, n_points: int | None = None):
+    """The mesh of ``stage`` with ``n_points`` points (the first such), else the one with
+    the most points (the body of an avatar with eyes and teeth beside it)."""
+    from pxr import Usd, UsdGeom
+
+    meshes = []
+    for q in stage.Traverse():
+        if q.IsA(UsdGeom.Mesh):
+            m = UsdGeom.Mesh(q)
+            pts = m.GetPointsAttr().Get(Usd.TimeCode.EarliestTime())
+            meshes.append((m, 0 if pts is None else len(pts)))
+    if not meshes:
+        raise MeshFormatError(f"{p}: no Mesh prim in the layer")
+    if n_points is not None:
+        for m, k in meshes:
+            if k == n_points:
+                return m
+    return max(meshes, key=lambda mk: mk[1])[0]
+
+
+def read_usd_frames(path: str | os.PathLike[str], n_points: int | None = None) -> np.ndarray:
+    """Every time sample of a USD mesh's points ``(f, n, 3)``, float64, in world space and
+    the layer's own unit (one frame if the points are not animated). A mesh skinned with
+    UsdSkel (an animated avatar) is posed by its skeleton's animation at each time code.
+
+    The mesh: the first with ``n_points`` points when given (the rest body's count), else
+    the one with the most points.
 
     Raises
     ------
@@ -231,20 +275,10 @@ def read_usd_frames(path: str | os.PathLike[str]) -> np.ndarray:
         with a point count that changes over time.
     """
     p = Path(path)
-    if not p.is_file():
-        raise MeshFormatError(f"USD file not found: {p}")
-    try:
-        from pxr import Usd, UsdGeom
-    except ImportError:
-        raise MeshFormatError(f"{p}: reading USD needs Pixar's usd-core package "
-                              "(pip install usd-core)") from None
-    try:
-        stage = Usd.Stage.Open(str(p))
-    except Exception as exc:  # pxr raises Tf.ErrorException, a plain Exception subclass
-        raise MeshFormatError(f"{p}: not a USD layer USD can open ({exc})".strip()) from None
-    mesh = next((UsdGeom.Mesh(q) for q in stage.Traverse() if q.IsA(UsdGeom.Mesh)), None)
-    if mesh is None:
-        raise MeshFormatError(f"{p}: no Mesh prim in the layer")
+    stage = _open_stage(p, skinned=True)
+    from pxr import Usd
+
+    mesh = _pick_mesh(stage, p, n_points)
     attr = mesh.GetPointsAttr()
     times = attr.GetTimeSamples() or [Usd.TimeCode.Default()]
     frames = [_world(mesh, attr.Get(t), t) for t in times]
@@ -256,10 +290,11 @@ def read_usd_frames(path: str | os.PathLike[str]) -> np.ndarray:
 
 
 def read_usd_mesh(path: str | os.PathLike[str]):
-    """The first ``Mesh`` of a USD layer as a :class:`redress.io.mesh.MeshData`: its points
-    in world space (the default value, else the first time sample), its polygons split into
-    triangles (fan
-    from each polygon's first corner, in order) and a ``st`` / ``uv`` primvar as UVs.
+    """The ``Mesh`` of a USD layer with the most points as a
+    :class:`redress.io.mesh.MeshData`: its points in world space (the default value, else
+    the first time sample; a skinned mesh in its bind pose), its polygons split into
+    triangles (fans from each polygon's first corner, in order) and a ``st`` / ``uv``
+    primvar as UVs.
 
     Raises
     ------
@@ -271,18 +306,10 @@ def read_usd_mesh(path: str | os.PathLike[str]):
     p = Path(path)
     if not p.is_file():
         raise MeshFormatError(f"mesh file not found: {p}")
-    try:
-        from pxr import Usd, UsdGeom
-    except ImportError:
-        raise MeshFormatError(f"{p}: reading USD needs Pixar's usd-core package "
-                              "(pip install usd-core)") from None
-    try:
-        stage = Usd.Stage.Open(str(p))
-    except Exception as exc:  # pxr raises Tf.ErrorException, a plain Exception subclass
-        raise MeshFormatError(f"{p}: not a USD layer USD can open ({exc})".strip()) from None
-    mesh = next((UsdGeom.Mesh(q) for q in stage.Traverse() if q.IsA(UsdGeom.Mesh)), None)
-    if mesh is None:
-        raise MeshFormatError(f"{p}: no Mesh prim in the layer")
+    stage = _open_stage(p, skinned=False)
+    from pxr import Usd, UsdGeom
+
+    mesh = _pick_mesh(stage, p)
     attr = mesh.GetPointsAttr()
     samples = attr.GetTimeSamples()
     points = attr.Get(Usd.TimeCode.Default() if not samples else samples[0])
