@@ -26,6 +26,7 @@ from ..errors import (
 )
 from .atomic import atomic_write
 from .glb import GlbMesh, write_glb
+from .gltf_skin import gltf_has_skin, read_gltf_animation
 from .mesh import MESH_SUFFIXES, MeshData, check_same_triangles, read_mesh, write_mesh
 from .pc2 import Pc2Writer, read_pc2
 from .usd import USD_SUFFIXES, UsdaWriter, read_usd_frames
@@ -247,6 +248,8 @@ def read_frames(path: str | os.PathLike[str], n_vertices: int | None = None,
         mapped), ``.pc2`` (memory mapped), a USD layer (``.usd``/``.usda``/``.usdc``/
         ``.usdz``: the time samples of the points of its mesh with ``n_vertices`` points,
         a UsdSkel avatar posed by its animation; read with Pixar's ``usd-core`` package),
+        a skinned glTF avatar (``.glb``/``.gltf``: its skinned mesh posed by its first
+        animation at every key time, :func:`redress.io.gltf_skin.read_gltf_animation`),
         a folder of numbered ``.obj``/``.ply``
         files (natural numeric order: ``frame_2`` before ``frame_10``), or a single
         mesh file (one frame).
@@ -296,6 +299,8 @@ def _open_frames(p: Path, n_vertices: int | None, faces: np.ndarray | None) -> F
         return _from_array(p, read_pc2(p, mmap=True), n_vertices)
     if suffix in USD_SUFFIXES:
         return _from_array(p, read_usd_frames(p, n_vertices), n_vertices)
+    if suffix in (".glb", ".gltf") and gltf_has_skin(p):
+        return _from_array(p, read_gltf_animation(p, n_vertices), n_vertices)
     if suffix in MESH_SUFFIXES:
         return _from_array(p, _mesh_frame(p, faces, n_vertices, f"frames {p}"), n_vertices)
     raise MeshFormatError(f"unsupported frames format {suffix!r} for {p} "

@@ -311,8 +311,10 @@ def read_mesh(path: str | os.PathLike[str]) -> MeshData:
     path
         ``.obj`` (own parser, exact vertex order and count, UVs kept); ``.ply``
         (ASCII or binary), ``.off``, ``.stl``, ``.glb`` via ``trimesh`` with
-        ``process=False``; a USD layer (its first mesh, polygons split into fans, UVs
-        kept: :func:`redress.io.usd.read_usd_mesh`, needs ``usd-core``).
+        ``process=False`` (a skinned glTF avatar: its skinned mesh with the most
+        vertices, :func:`redress.io.gltf_skin.read_gltf_skinned_mesh`); a USD layer (its
+        mesh with the most points, polygons split into fans, UVs kept:
+        :func:`redress.io.usd.read_usd_mesh`, needs ``usd-core``).
 
     Returns
     -------
@@ -335,6 +337,11 @@ def read_mesh(path: str | os.PathLike[str]) -> MeshData:
         from .usd import read_usd_mesh
 
         return read_usd_mesh(p)
+    if suffix in (".glb", ".gltf"):
+        from .gltf_skin import gltf_has_skin, read_gltf_skinned_mesh
+
+        if gltf_has_skin(p):  # an avatar: its skinned body, as frames will pose it
+            return read_gltf_skinned_mesh(p)
     if suffix not in MESH_SUFFIXES:
         raise MeshFormatError(
             f"unsupported mesh format {suffix!r} for {p} (use one of {', '.join(MESH_SUFFIXES)})"
