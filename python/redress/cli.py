@@ -510,7 +510,8 @@ class _Poses:
             p = Path(path)
             if p.is_dir():
                 names = [Path(n).stem for n in frames.names]
-            elif p.suffix.lower() in (".npz", ".npy", ".pc2", *USD_SUFFIXES) and len(frames) > 1:
+            elif (p.suffix.lower() in (".npz", ".npy", ".pc2", ".glb", ".gltf", *USD_SUFFIXES)
+                  and len(frames) > 1):
                 names = [f"{p.stem}_{i:04d}" for i in range(len(frames))]
             else:
                 names = [p.stem]
@@ -799,7 +800,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--body-rest", required=True, metavar="R", help="rest body mesh")
     p.add_argument("--poses", required=True, nargs="+", metavar="P",
                    help="posed bodies: mesh files, folders of OBJ/PLY, or .npz ('vertices') "
-                   "/ .npy / .pc2 / .usd stacks")
+                   "/ .npy / .pc2 / .usd stacks, an animated glTF avatar")
     p.add_argument("--output", required=True, metavar="OUT",
                    help="folder (one mesh per pose) or .npz")
     p.add_argument("--format", choices=("obj", "ply", "usda"), default="obj",

@@ -245,3 +245,7 @@ def test_makehuman_body_as_a_skinned_avatar(tmp_path: Path) -> None:
     assert a.shape == (24, len(read_mesh(garment).vertices), 3)
     d = np.linalg.norm(a - b, axis=2)
     assert np.percentile(d, 99) < 1e-3, np.percentile(d, 99)
+    out = tmp_path / "batch"
+    assert main(["batch", "--garment", str(garment), "--body-rest", str(path), "--poses",
+                 str(path), "--output", str(out), *fast]) == 0
+    assert sorted(q.name for q in out.iterdir())[::23] == ["female_0000.obj", "female_0023.obj"]
