@@ -163,6 +163,13 @@ def test_unskinned_and_malformed_gltf(tmp_path: Path) -> None:
     _leg_glb(path)
     with pytest.raises(MeshFormatError, match="no animation 3"):
         read_gltf_animation(path, animation=3)
+    gltf = tmp_path / "draco.gltf"
+    _leg_glb(gltf)
+    doc = json.loads(gltf.read_text())
+    doc["extensionsUsed"] = ["KHR_draco_mesh_compression"]
+    gltf.write_text(json.dumps(doc))
+    with pytest.raises(MeshFormatError, match="compressed geometry"):
+        read_gltf_animation(gltf)
 
 
 ASSETS = Path(os.environ.get("REDRESS_SHARED_ASSETS",

@@ -13,7 +13,8 @@ without any glTF library (the format is a JSON document and binary buffers):
   the glTF specification defines it (``Σ w · global(joint) · inverseBind · v``): the body
   frames, in the same vertex order.
 
-Morph targets (blend shapes) are not applied; sparse accessors are refused.
+Morph targets (blend shapes) are not applied; sparse accessors and compressed geometry
+(Draco, meshopt) are refused.
 """
 
 from __future__ import annotations
@@ -64,6 +65,11 @@ class _Gltf:
             self.doc: dict[str, Any] = json.loads(text)
         except (ValueError, UnicodeDecodeError) as exc:
             raise MeshFormatError(f"{path}: not a glTF document ({exc})") from None
+        packed = {"KHR_draco_mesh_compression", "EXT_meshopt_compression"}
+        used = packed.intersection(self.doc.get("extensionsUsed", []))
+        if used:  # their accessors hold no data of their own: refused, not read as zeros
+            raise MeshFormatError(f"{path}: compressed geometry ({', '.join(sorted(used))}) is "
+                                  "not read; export the avatar without mesh compression")
         self.buffers = [self._buffer(b, bin_chunk) for b in self.doc.get("buffers", [])]
 
     def _buffer(self, b: dict, bin_chunk: bytes | None) -> bytes:
