@@ -342,6 +342,11 @@ class _DeferredInterrupt:
             raise KeyboardInterrupt
 
 
+def _animation(text: str) -> int | str:
+    """``--animation``: an index when it is a number, else a name."""
+    return int(text) if text.isdigit() else text
+
+
 def _cmd_sequence(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -355,7 +360,8 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
         raise InvalidOptionError("--split-pieces takes exactly one --garment")
     meshes = [read_mesh(g) for g in garments]
     rest = read_mesh(args.body_rest)
-    frames = read_frames(args.frames, n_vertices=len(rest.vertices), faces=rest.faces)
+    frames = read_frames(args.frames, n_vertices=len(rest.vertices), faces=rest.faces,
+                         animation=_animation(args.animation))
     mask = _read_mask(args.self_contact, len(rest.vertices))
     bind_opts, dress_opts = _options(args)
     for key in ("inertia", "relax_iterations", "drape_steps", "rounds", "adjust_passes"):
@@ -845,6 +851,9 @@ def _parser() -> argparse.ArgumentParser:
                    "or a folder of OBJ/PLY")
     p.add_argument("--output", action="append", required=True, metavar="OUT",
                    help=".npz, .pc2, .glb, .usda or folder (one per --garment)")
+    p.add_argument("--animation", default="0", metavar="A",
+                   help="with --frames AVATAR.glb: the animation to play, its index or "
+                   "name (default 0)")
     p.add_argument("--split-pieces", action="store_true",
                    help="split one garment into its connected pieces, layered")
     p.add_argument("--no-inner-yield", action="store_true",

@@ -91,7 +91,8 @@ def _leg_glb(path: Path, interpolation: str = "LINEAR", lift: float = 0.0) -> No
         "skins": [{"joints": [0, 1],
                    "inverseBindMatrices": add(ibm.reshape(2, 16).astype(np.float32),
                                               5126, "MAT4")}],
-        "animations": [{"channels": [{"sampler": 0, "target": {"node": 1, "path": "rotation"}},
+        "animations": [{"name": "kick",
+                        "channels": [{"sampler": 0, "target": {"node": 1, "path": "rotation"}},
                                      {"sampler": 1, "target": {"node": 0, "path": "translation"}}],
                         "samplers": [{"input": times, "interpolation": interpolation,
                                       "output": add(keys, 5126, "VEC4")},
@@ -161,8 +162,12 @@ def test_unskinned_and_malformed_gltf(tmp_path: Path) -> None:
         read_gltf_animation(static)
     path = tmp_path / "leg.glb"
     _leg_glb(path)
-    with pytest.raises(MeshFormatError, match="no animation 3"):
+    np.testing.assert_array_equal(read_gltf_animation(path, animation="kick"),
+                                  read_gltf_animation(path))
+    with pytest.raises(MeshFormatError, match="no animation 3 .it has 0: 'kick'"):
         read_gltf_animation(path, animation=3)
+    with pytest.raises(MeshFormatError, match="no animation 'walk'"):
+        read_frames(path, animation="walk")
     gltf = tmp_path / "draco.gltf"
     _leg_glb(gltf)
     doc = json.loads(gltf.read_text())

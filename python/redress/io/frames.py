@@ -236,7 +236,7 @@ def _folder_frames(path: Path, n_vertices: int | None,
 
 
 def read_frames(path: str | os.PathLike[str], n_vertices: int | None = None,
-                faces: np.ndarray | None = None) -> FrameSequence:
+                faces: np.ndarray | None = None, animation: int | str = 0) -> FrameSequence:
     """Open a sequence of posed positions.
 
     Parameters
@@ -260,6 +260,8 @@ def read_frames(path: str | os.PathLike[str], n_vertices: int | None = None,
         expected vertex count must have the same ones (see
         :func:`redress.io.mesh.check_same_triangles`).
 
+    animation
+        A glTF avatar's animation: its index or name (default the first).
     Returns
     -------
     FrameSequence
@@ -275,13 +277,14 @@ def read_frames(path: str | os.PathLike[str], n_vertices: int | None = None,
     InvalidMeshError
         A frame with non-finite positions (raised when that frame is read).
     """
-    seq = _open_frames(Path(path), n_vertices, faces)
+    seq = _open_frames(Path(path), n_vertices, faces, animation)
     if len(seq) == 0:
         raise MeshFormatError(f"{path}: holds no frames")
     return seq
 
 
-def _open_frames(p: Path, n_vertices: int | None, faces: np.ndarray | None) -> FrameSequence:
+def _open_frames(p: Path, n_vertices: int | None, faces: np.ndarray | None,
+                 animation: int | str = 0) -> FrameSequence:
     if p.is_dir():
         return _folder_frames(p, n_vertices, faces)
     if not p.is_file():
@@ -300,7 +303,7 @@ def _open_frames(p: Path, n_vertices: int | None, faces: np.ndarray | None) -> F
     if suffix in USD_SUFFIXES:
         return _from_array(p, read_usd_frames(p, n_vertices), n_vertices)
     if suffix in (".glb", ".gltf") and gltf_has_skin(p):
-        return _from_array(p, read_gltf_animation(p, n_vertices), n_vertices)
+        return _from_array(p, read_gltf_animation(p, n_vertices, animation), n_vertices)
     if suffix in MESH_SUFFIXES:
         return _from_array(p, _mesh_frame(p, faces, n_vertices, f"frames {p}"), n_vertices)
     raise MeshFormatError(f"unsupported frames format {suffix!r} for {p} "

@@ -288,21 +288,23 @@ def read_gltf_skinned_mesh(path: str | os.PathLike[str], n_vertices: int | None 
 
 
 def read_gltf_animation(path: str | os.PathLike[str], n_vertices: int | None = None,
-                        animation: int = 0) -> np.ndarray:
-    """The skinned mesh of a glTF avatar posed by ``animation`` at every key time of its
-    channels, ``(f, n, 3)`` float64 world positions in the vertex order of
-    :func:`read_gltf_skinned_mesh` (a file without animations gives one frame: the joints
-    as stored)."""
+                        animation: int | str = 0) -> np.ndarray:
+    """The skinned mesh of a glTF avatar posed by ``animation`` (its index, or its name) at
+    every key time of its channels, ``(f, n, 3)`` float64 world positions in the vertex
+    order of :func:`read_gltf_skinned_mesh` (a file without animations gives one frame: the
+    joints as stored)."""
     g = _open(path)
     skin = _skin_of(g, n_vertices)
     try:
         anims = g.doc.get("animations", [])
         channels = []
         if anims:
-            if not 0 <= animation < len(anims):
-                raise MeshFormatError(f"{g.path}: no animation {animation} "
-                                      f"(the file has {len(anims)})")
-            an = anims[animation]
+            names = [a.get("name", "") for a in anims]
+            k = names.index(animation) if animation in names else animation
+            if not isinstance(k, int) or not 0 <= k < len(anims):
+                listed = ", ".join(f"{i}: {n!r}" for i, n in enumerate(names))
+                raise MeshFormatError(f"{g.path}: no animation {animation!r} (it has {listed})")
+            an = anims[k]
             for ch in an["channels"]:
                 what = ch["target"].get("path")
                 if what not in ("translation", "rotation", "scale") or "node" not in ch["target"]:
