@@ -26,7 +26,7 @@ from ..errors import (
 )
 from .atomic import atomic_write
 from .glb import GlbMesh, write_glb
-from .gltf_skin import gltf_has_skin, read_gltf_animation
+from .gltf_skin import SkinnedAnimation, gltf_has_skin
 from .mesh import MESH_SUFFIXES, MeshData, check_same_triangles, read_mesh, write_mesh
 from .pc2 import Pc2Writer, read_pc2
 from .usd import USD_SUFFIXES, UsdaWriter, read_usd_frames
@@ -303,7 +303,9 @@ def _open_frames(p: Path, n_vertices: int | None, faces: np.ndarray | None,
     if suffix in USD_SUFFIXES:
         return _from_array(p, read_usd_frames(p, n_vertices), n_vertices)
     if suffix in (".glb", ".gltf") and gltf_has_skin(p):
-        return _from_array(p, read_gltf_animation(p, n_vertices, animation), n_vertices)
+        anim = SkinnedAnimation(p, n_vertices, animation)
+        _check_count(p, anim.n_vertices, n_vertices)
+        return FrameSequence(p, len(anim), anim.n_vertices, anim.frame)
     if suffix in MESH_SUFFIXES:
         return _from_array(p, _mesh_frame(p, faces, n_vertices, f"frames {p}"), n_vertices)
     raise MeshFormatError(f"unsupported frames format {suffix!r} for {p} "

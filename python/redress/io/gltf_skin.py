@@ -30,7 +30,7 @@ import numpy as np
 
 from ..errors import MeshFormatError
 
-__all__ = ["gltf_has_skin", "read_gltf_animation", "read_gltf_skinned_mesh"]
+__all__ = ["SkinnedAnimation", "gltf_has_skin", "read_gltf_animation", "read_gltf_skinned_mesh"]
 
 _COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16,
                5125: np.uint32, 5126: np.float32}
@@ -287,40 +287,71 @@ def read_gltf_skinned_mesh(path: str | os.PathLike[str], n_vertices: int | None 
     return mesh
 
 
+class SkinnedAnimation:
+    """A glTF avatar's skinned mesh posed by one of its animations, frame by frame (each
+    frame computed when asked for: memory does not grow with the animation's length).
+
+    Attributes
+    ----------
+    times : (f,) float64
+        The key times of the animation's channels, seconds (one 0 without animation).
+    n_vertices : int
+        Vertices of the skinned mesh (the order of :func:`read_gltf_skinned_mesh`).
+    """
+
+    def __init__(self, path: str | os.PathLike[str], n_vertices: int | None = None,
+                 animation: int | str = 0) -> None:
+        g = self._g = _open(path)
+        self._skin = _skin_of(g, n_vertices)
+        self.n_vertices = len(self._skin.rest)
+        try:
+            anims = g.doc.get("animations", [])
+            self._channels = []
+            if anims:
+                names = [a.get("name", "") for a in anims]
+                k = names.index(animation) if animation in names else animation
+                if not isinstance(k, int) or not 0 <= k < len(anims):
+                    listed = ", ".join(f"{i}: {n!r}" for i, n in enumerate(names))
+                    raise MeshFormatError(f"{g.path}: no animation {animation!r} "
+                                          f"(it has {listed})")
+                an = anims[k]
+                for ch in an["channels"]:
+                    what = ch["target"].get("path")
+                    if (what not in ("translation", "rotation", "scale")
+                            or "node" not in ch["target"]):
+                        continue  # morph weights: not applied
+                    smp = an["samplers"][ch["sampler"]]
+                    self._channels.append((ch["target"]["node"], what,
+                                           g.accessor(smp["input"]).ravel(),
+                                           g.accessor(smp["output"]),
+                                           smp.get("interpolation", "LINEAR")))
+        except (KeyError, IndexError, TypeError, ValueError) as exc:
+            raise MeshFormatError(f"{g.path}: malformed glTF "
+                                  f"({type(exc).__name__}: {exc})") from None
+        self.times = (np.unique(np.concatenate([c[2] for c in self._channels]))
+                      if self._channels else np.zeros(1))
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+    def frame(self, i: int) -> np.ndarray:
+        """The skinned mesh at ``times[i]``, ``(n, 3)`` float64 world positions."""
+        t = float(self.times[i])
+        poses: dict[int, dict[str, np.ndarray]] = {}
+        for nd, what, ts, vals, mode in self._channels:
+            poses.setdefault(nd, {})[what] = _sample(ts, vals, mode, t, what == "rotation")
+        try:
+            return self._skin.posed(self._g.globals(poses))
+        except (IndexError, ValueError) as exc:
+            raise MeshFormatError(f"{self._g.path}: malformed glTF "
+                                  f"({type(exc).__name__}: {exc})") from None
+
+
 def read_gltf_animation(path: str | os.PathLike[str], n_vertices: int | None = None,
                         animation: int | str = 0) -> np.ndarray:
     """The skinned mesh of a glTF avatar posed by ``animation`` (its index, or its name) at
     every key time of its channels, ``(f, n, 3)`` float64 world positions in the vertex
     order of :func:`read_gltf_skinned_mesh` (a file without animations gives one frame: the
-    joints as stored)."""
-    g = _open(path)
-    skin = _skin_of(g, n_vertices)
-    try:
-        anims = g.doc.get("animations", [])
-        channels = []
-        if anims:
-            names = [a.get("name", "") for a in anims]
-            k = names.index(animation) if animation in names else animation
-            if not isinstance(k, int) or not 0 <= k < len(anims):
-                listed = ", ".join(f"{i}: {n!r}" for i, n in enumerate(names))
-                raise MeshFormatError(f"{g.path}: no animation {animation!r} (it has {listed})")
-            an = anims[k]
-            for ch in an["channels"]:
-                what = ch["target"].get("path")
-                if what not in ("translation", "rotation", "scale") or "node" not in ch["target"]:
-                    continue  # morph weights: not applied
-                smp = an["samplers"][ch["sampler"]]
-                channels.append((ch["target"]["node"], what, g.accessor(smp["input"]).ravel(),
-                                 g.accessor(smp["output"]), smp.get("interpolation", "LINEAR")))
-        times = (np.unique(np.concatenate([c[2] for c in channels])) if channels
-                 else np.zeros(1))
-        frames = []
-        for t in times:
-            poses: dict[int, dict[str, np.ndarray]] = {}
-            for nd, what, ts, vals, mode in channels:
-                poses.setdefault(nd, {})[what] = _sample(ts, vals, mode, float(t),
-                                                         what == "rotation")
-            frames.append(skin.posed(g.globals(poses)))
-    except (KeyError, IndexError, TypeError, ValueError) as exc:
-        raise MeshFormatError(f"{g.path}: malformed glTF ({type(exc).__name__}: {exc})") from None
-    return np.stack(frames)
+    joints as stored). :class:`SkinnedAnimation` computes them one at a time."""
+    a = SkinnedAnimation(path, n_vertices, animation)
+    return np.stack([a.frame(i) for i in range(len(a))])
