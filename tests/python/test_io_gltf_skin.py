@@ -177,6 +177,27 @@ def test_unskinned_and_malformed_gltf(tmp_path: Path) -> None:
         read_gltf_animation(gltf)
 
 
+@pytest.mark.parametrize("break_it", [
+    lambda d: d["nodes"][1].update(children=[0]),          # a cycle: hip -> knee -> hip
+    lambda d: d["nodes"][0].update(children=[9]),          # a child past the nodes
+    lambda d: d["animations"][0]["channels"][0].update(target=None),
+    lambda d: d["nodes"][1].update(translation={"x": 1}),  # a dict where numbers belong
+    lambda d: d["accessors"][0].update(count=10**6),       # a view past its buffer
+    lambda d: d["buffers"][0].update(uri=7),
+])
+def test_malformed_gltf_is_one_clear_error(tmp_path: Path, break_it) -> None:
+    """Regression (found by a fuzz of the avatar reader: 16 kinds of raw TypeError,
+    IndexError, AttributeError, RecursionError on broken documents): whatever is broken,
+    the reader raises MeshFormatError naming the file."""
+    path = tmp_path / "leg.gltf"
+    _leg_glb(path)
+    doc = json.loads(path.read_text())
+    break_it(doc)
+    path.write_text(json.dumps(doc))
+    with pytest.raises(MeshFormatError, match="leg.gltf"):
+        list(read_gltf_animation(path))
+
+
 ASSETS = Path(os.environ.get("REDRESS_SHARED_ASSETS",
                              Path(__file__).resolve().parents[2] / ".." / "shared" / "assets"))
 

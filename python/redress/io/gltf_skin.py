@@ -20,21 +20,39 @@ Morph targets (blend shapes) are not applied; sparse accessors and compressed ge
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import os
 import struct
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..errors import MeshFormatError
+from ..errors import MeshFormatError, RedressError
+
+#: What a malformed document raises from deep inside (a missing key, an index past a
+#: list, a string where a number belongs, a node cycle, a view past its buffer).
+_MALFORMED = (KeyError, IndexError, TypeError, ValueError, AttributeError, OverflowError,
+              RecursionError, struct.error)
 
 __all__ = ["SkinnedAnimation", "gltf_has_skin", "read_gltf_animation", "read_gltf_skinned_mesh"]
 
 _COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16,
                5125: np.uint32, 5126: np.float32}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
+
+
+@contextlib.contextmanager
+def _guard(path: object) -> Iterator[None]:
+    """One error for a malformed glTF, whatever deep inside it trips over."""
+    try:
+        yield
+    except RedressError:
+        raise
+    except _MALFORMED as exc:
+        raise MeshFormatError(f"{path}: malformed glTF ({type(exc).__name__}: {exc})") from None
 
 
 class _Gltf:
@@ -204,19 +222,21 @@ def _open(path: str | os.PathLike[str]) -> _Gltf:
     p = Path(path)
     if not p.is_file():
         raise MeshFormatError(f"glTF file not found: {p}")
-    try:
-        return _Gltf(p)
-    except (KeyError, IndexError, TypeError, ValueError, struct.error) as exc:
-        raise MeshFormatError(f"{p}: malformed glTF ({type(exc).__name__}: {exc})") from None
+    with _guard(p):
+        g = _Gltf(p)
+        if not isinstance(g.doc, dict):
+            raise MeshFormatError(f"{p}: a glTF document is a JSON object")
+        return g
 
 
 def gltf_has_skin(path: str | os.PathLike[str]) -> bool:
     """Whether a glTF file holds a skinned mesh (False for an unreadable one)."""
     try:
         g = _open(path)
+        with _guard(path):
+            return any("mesh" in nd and "skin" in nd for nd in g.doc.get("nodes", []))
     except MeshFormatError:
         return False
-    return any("mesh" in nd and "skin" in nd for nd in g.doc.get("nodes", []))
 
 
 class _Skin:
@@ -265,10 +285,8 @@ class _Skin:
 
 
 def _skin_of(g: _Gltf, n_vertices: int | None) -> _Skin:
-    try:
+    with _guard(g.path):
         return _Skin(g, _skinned_mesh(g, n_vertices)[1])
-    except (KeyError, IndexError, TypeError, ValueError) as exc:
-        raise MeshFormatError(f"{g.path}: malformed glTF ({type(exc).__name__}: {exc})") from None
 
 
 def read_gltf_skinned_mesh(path: str | os.PathLike[str], n_vertices: int | None = None):
@@ -280,7 +298,8 @@ def read_gltf_skinned_mesh(path: str | os.PathLike[str], n_vertices: int | None 
 
     g = _open(path)
     skin = _skin_of(g, n_vertices)
-    mesh = MeshData(skin.posed(g.globals({})), skin.faces, path=g.path)
+    with _guard(g.path):
+        mesh = MeshData(skin.posed(g.globals({})), skin.faces, path=g.path)
     if skin.uv is not None:
         mesh.texcoords, mesh.face_texcoords = skin.uv, skin.faces.copy()
     validate_mesh(mesh.vertices, mesh.faces, str(g.path))
@@ -304,7 +323,7 @@ class SkinnedAnimation:
         g = self._g = _open(path)
         self._skin = _skin_of(g, n_vertices)
         self.n_vertices = len(self._skin.rest)
-        try:
+        with _guard(g.path):
             anims = g.doc.get("animations", [])
             self._channels = []
             if anims:
@@ -325,11 +344,8 @@ class SkinnedAnimation:
                                            g.accessor(smp["input"]).ravel(),
                                            g.accessor(smp["output"]),
                                            smp.get("interpolation", "LINEAR")))
-        except (KeyError, IndexError, TypeError, ValueError) as exc:
-            raise MeshFormatError(f"{g.path}: malformed glTF "
-                                  f"({type(exc).__name__}: {exc})") from None
-        self.times = (np.unique(np.concatenate([c[2] for c in self._channels]))
-                      if self._channels else np.zeros(1))
+            self.times = (np.unique(np.concatenate([c[2] for c in self._channels]))
+                          if self._channels else np.zeros(1))
 
     def __len__(self) -> int:
         return len(self.times)
@@ -337,14 +353,15 @@ class SkinnedAnimation:
     def frame(self, i: int) -> np.ndarray:
         """The skinned mesh at ``times[i]``, ``(n, 3)`` float64 world positions."""
         t = float(self.times[i])
-        poses: dict[int, dict[str, np.ndarray]] = {}
-        for nd, what, ts, vals, mode in self._channels:
-            poses.setdefault(nd, {})[what] = _sample(ts, vals, mode, t, what == "rotation")
-        try:
-            return self._skin.posed(self._g.globals(poses))
-        except (IndexError, ValueError) as exc:
-            raise MeshFormatError(f"{self._g.path}: malformed glTF "
-                                  f"({type(exc).__name__}: {exc})") from None
+        with _guard(self._g.path):
+            poses: dict[int, dict[str, np.ndarray]] = {}
+            for nd, what, ts, vals, mode in self._channels:
+                poses.setdefault(nd, {})[what] = _sample(ts, vals, mode, t, what == "rotation")
+            out = self._skin.posed(self._g.globals(poses))
+        if not np.isfinite(out).all():
+            raise MeshFormatError(f"{self._g.path}: the animation poses vertices at non-finite "
+                                  f"positions at {t} s")
+        return out
 
 
 def read_gltf_animation(path: str | os.PathLike[str], n_vertices: int | None = None,
