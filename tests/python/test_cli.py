@@ -380,6 +380,14 @@ def test_sequence_report_dir_maps_every_frame_and_pictures_samples(tmp_path: Pat
 
     with Image.open(rdir / "strain.gif") as gif:
         assert gif.n_frames == 3  # every frame of a short sequence is played
+    # The 3D preview: body and garment as morph animations over the same 3 frames, the
+    # garment coloured by its largest strain over them.
+    g = pygltflib.GLTF2.load(str(rdir / "preview.glb"))
+    assert [n.name for n in g.nodes] == ["body", GARMENT.stem]
+    prims = [m.primitives[0] for m in g.meshes]
+    assert [len(p.targets) for p in prims] == [2, 2]
+    assert g.accessors[prims[1].attributes.POSITION].count == len(garment.vertices)
+    assert "preview.glb" in (rdir / "report.html").read_text()
     # 2 frames pictured, evenly spaced over 3: the first and the last
     assert sorted(s for s in srcs if s.startswith("frame_")) == [
         "frame_0000_curvature.png", "frame_0000_strain.png",

@@ -12,10 +12,13 @@ Into ``out_dir`` :class:`SequenceReport` writes:
   frame, over the frames;
 * ``strain.gif``: the strain map played over the sequence (front view; at most
   :data:`GIF_FRAMES` frames, evenly spaced, at the sequence's frame rate);
+* ``preview.glb``: the body and the garment animated over the same frames (morph
+  targets), the garment coloured by the largest strain each vertex reaches in them: turn
+  it around in a browser's glTF viewer or in Blender;
 * ``report.html``: the strips, the timeline, one summary row per frame and the sampled maps.
 
-Memory holds one front image per sampled frame and a few numbers per frame, whatever the
-length of the sequence.
+Memory holds one front image per sampled frame, a few numbers per frame and the positions
+of at most :data:`GIF_FRAMES` frames (the preview), whatever the length of the sequence.
 """
 
 from __future__ import annotations
@@ -83,6 +86,11 @@ class SequenceReport:
         self.stride = max(1, -(-self.n_frames // GIF_FRAMES))
         self.fps = fps if fps > 0 else 24.0
         self.gif: list[Any] = []
+        #: The preview's frames: (time s, body (nb, 3), garment (n, 3)) float32, and the
+        #: largest strain (l / l0 - 1) each garment vertex reached in them.
+        self.preview: list[tuple[float, np.ndarray, np.ndarray]] = []
+        self.preview_faces: tuple[np.ndarray, np.ndarray] | None = None
+        self.worst_stretch: np.ndarray | None = None
         self.gif_extent: tuple[float, float] | None = None
         self.scales = {"strain": strain_scale(max_ratio), "curvature": curvature_scale()}
         self.legend = _legend(max_ratio)
@@ -113,6 +121,7 @@ class SequenceReport:
             self.series[key].append(np.nan if value is None else float(value))
         if frame % self.stride == 0:
             self._gif_frame(frame, maps, body_vertices, body_faces)
+            self._preview_frame(frame, maps, body_vertices, body_faces)
         if frame not in self.samples:
             return
         colors = {"strain": self._strain_colors(maps),
@@ -150,6 +159,33 @@ class SequenceReport:
         ImageDraw.Draw(pic).text((6, 6), f"frame {frame}", fill=(0, 0, 0))
         self.gif.append(pic.convert("P", palette=Image.Palette.ADAPTIVE, colors=255))
 
+    def _preview_frame(self, frame: int, maps: FitMaps, body_vertices: np.ndarray,
+                       body_faces: np.ndarray) -> None:
+        self.preview.append((frame / self.fps, np.asarray(body_vertices, np.float32),
+                             np.asarray(maps.vertices, np.float32)))
+        self.preview_faces = (np.asarray(body_faces), np.asarray(maps.faces))
+        s = np.asarray(maps.stretch, np.float64)
+        self.worst_stretch = s if self.worst_stretch is None else np.maximum(
+            self.worst_stretch, s)
+
+    def _write_preview(self, path: Path) -> Path:
+        from redress.io.glb import GlbMesh, write_glb
+
+        times = np.array([t for t, _, _ in self.preview])
+        body_f, garment_f = self.preview_faces  # type: ignore[misc]
+        colors = self._strain_colors_of(self.worst_stretch)
+        grey = np.full((len(self.preview[0][1]), 3), 200, np.uint8)
+        write_glb(path, [
+            GlbMesh("body", self.preview[0][1], body_f, colors=grey,
+                    morph_frames=np.stack([b for _, b, _ in self.preview]), frame_times=times),
+            GlbMesh(self.garment, self.preview[0][2], garment_f, colors=colors,
+                    morph_frames=np.stack([g for _, _, g in self.preview]), frame_times=times),
+        ])
+        return path
+
+    def _strain_colors_of(self, stretch: np.ndarray | None) -> np.ndarray:
+        return self.scales["strain"].colors(100 * (1 + np.asarray(stretch)))
+
     def abort(self) -> None:
         """Remove the files written so far (a sequence that failed leaves no report)."""
         for path in self.written:
@@ -185,6 +221,12 @@ class SequenceReport:
         if self.rows:
             self._timeline(self.out / "timeline.png")
             images = images + [(f"{self.garment}: figures per frame", "timeline.png")]
+        if len(self.preview) > 1:
+            self.written.append(self._write_preview(self.out / "preview.glb"))
+            notes = (notes + "\n" if notes else "") + (
+                f"preview.glb: body and garment over {len(self.preview)} frames (every "
+                f"{self.stride}), the garment coloured by the largest strain each vertex "
+                "reaches; open it in a browser glTF viewer or in Blender.")
         return write_html(self.out / "report.html",
                           f"redress sequence report: {self.garment}, {len(self.rows)} of "
                           f"{self.n_frames} frames", self.rows, images + self.pictures, notes)
