@@ -362,6 +362,8 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
     rest = read_mesh(args.body_rest)
     frames = read_frames(args.frames, n_vertices=len(rest.vertices), faces=rest.faces,
                          animation=_animation(args.animation))
+    if args.fps is None:  # the animation's own rate (USD, glTF), else 24
+        args.fps = frames.fps or 24.0
     mask = _read_mask(args.self_contact, len(rest.vertices))
     bind_opts, dress_opts = _options(args)
     for key in ("inertia", "relax_iterations", "drape_steps", "rounds", "adjust_passes"):
@@ -877,7 +879,9 @@ def _parser() -> argparse.ArgumentParser:
                    "the figures, report.html")
     p.add_argument("--report-frames", type=int, default=8, metavar="K",
                    help="frames pictured in the report, evenly spaced (default 8)")
-    p.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
+    p.add_argument("--fps", type=float, default=None,
+                   help="frames per second of the outputs (default: the frames' own rate "
+                   "where their format records one, USD or glTF, else 24)")
     p.add_argument("--exact", action="store_true",
                    help="count inside vertices by winding number (slower)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

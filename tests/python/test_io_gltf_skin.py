@@ -282,3 +282,17 @@ def test_makehuman_body_as_a_skinned_avatar(tmp_path: Path) -> None:
     assert main(["batch", "--garment", str(garment), "--body-rest", str(path), "--poses",
                  str(path), "--output", str(out), *fast]) == 0
     assert sorted(q.name for q in out.iterdir())[::23] == ["female_0000.obj", "female_0023.obj"]
+
+
+def test_frame_times_keep_baked_keys_and_resample_sparse_ones() -> None:
+    from redress.io.gltf_skin import RESAMPLE_FPS, _frame_times
+
+    baked = np.arange(5) / 30.0
+    t, fps = _frame_times(baked, None)
+    np.testing.assert_array_equal(t, baked)
+    assert fps == pytest.approx(30.0)
+    t, fps = _frame_times(np.array([0.0, 0.1, 1.0]), None)  # sparse keyframes
+    assert fps == RESAMPLE_FPS and len(t) == 31 and t[-1] == pytest.approx(1.0)
+    t, fps = _frame_times(baked, 10.0)  # another rate asked for
+    np.testing.assert_allclose(t, [0.0, 0.1])
+    assert _frame_times(np.zeros(1), None)[1] is None

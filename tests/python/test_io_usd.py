@@ -270,3 +270,23 @@ def test_usdskel_avatar_is_posed_by_its_animation(tmp_path: Path) -> None:
     assert path.read_bytes() == before
     np.testing.assert_allclose(read_mesh(path).vertices, rest, atol=1e-7)  # the larger mesh
     assert len(read_frames(path, n_vertices=3)) == 1  # the eye, not animated
+
+
+def test_sequence_outputs_play_at_the_frames_own_rate(tmp_path: Path) -> None:
+    """Body frames from a 30 fps USD layer: without --fps the dressed USD plays at 30 fps
+    too (the sequence's JSON says so); --fps still overrides it."""
+    pytest.importorskip("pxr")
+    from pxr import Usd
+    from redress.cli import main
+
+    rest, run = read_mesh(DATA / "rest.obj"), read_mesh(DATA / "run01.obj")
+    write_usda(tmp_path / "body.usda", np.stack([rest.vertices, run.vertices]), rest.faces,
+               fps=30)
+    assert read_frames(tmp_path / "body.usda").fps == 30
+    args = ["sequence", "--garment", str(DATA / "female_sportsuit01.obj"), "--body-rest",
+            str(DATA / "rest.obj"), "--frames", str(tmp_path / "body.usda"), "--quiet",
+            "--drape-steps", "0", "--relax-iterations", "0"]
+    for extra, rate in (([], 30), (["--fps", "12"], 12)):
+        out = tmp_path / f"g{rate}.usda"
+        assert main([*args, "--output", str(out), *extra]) == 0
+        assert Usd.Stage.Open(str(out)).GetTimeCodesPerSecond() == rate

@@ -29,7 +29,7 @@ from .glb import GlbMesh, write_glb
 from .gltf_skin import SkinnedAnimation, gltf_has_skin
 from .mesh import MESH_SUFFIXES, MeshData, check_same_triangles, read_mesh, write_mesh
 from .pc2 import Pc2Writer, read_pc2
-from .usd import USD_SUFFIXES, UsdaWriter, read_usd_frames
+from .usd import USD_SUFFIXES, UsdaWriter, read_usd_frames, usd_frames_per_second
 
 __all__ = [
     "FRAME_FOLDER_SUFFIXES",
@@ -69,6 +69,8 @@ class FrameSequence:
                  names: list[str] | None = None) -> None:
         self.path = path
         self.n_vertices = n_vertices
+        #: The source's frame rate where the format records one (USD, glTF), else None.
+        self.fps: float | None = None
         self._count = count
         self._get = get
         self._stream = stream
@@ -301,11 +303,15 @@ def _open_frames(p: Path, n_vertices: int | None, faces: np.ndarray | None,
     if suffix == ".pc2":
         return _from_array(p, read_pc2(p, mmap=True), n_vertices)
     if suffix in USD_SUFFIXES:
-        return _from_array(p, read_usd_frames(p, n_vertices), n_vertices)
+        seq = _from_array(p, read_usd_frames(p, n_vertices), n_vertices)
+        seq.fps = usd_frames_per_second(p)
+        return seq
     if suffix in (".glb", ".gltf") and gltf_has_skin(p):
         anim = SkinnedAnimation(p, n_vertices, animation)
         _check_count(p, anim.n_vertices, n_vertices)
-        return FrameSequence(p, len(anim), anim.n_vertices, anim.frame)
+        seq = FrameSequence(p, len(anim), anim.n_vertices, anim.frame)
+        seq.fps = anim.fps
+        return seq
     if suffix in MESH_SUFFIXES:
         return _from_array(p, _mesh_frame(p, faces, n_vertices, f"frames {p}"), n_vertices)
     raise MeshFormatError(f"unsupported frames format {suffix!r} for {p} "

@@ -8,8 +8,9 @@ without any glTF library (the format is a JSON document and binary buffers):
 - :func:`read_gltf_skinned_mesh` — the skinned mesh with the most vertices (an avatar's
   body beside its eyes and teeth; its primitives concatenated in order) in world space as
   the file stores it, UVs (``TEXCOORD_0``) kept: the rest body;
-- :func:`read_gltf_animation` — that mesh posed by an animation at every key time of its
-  channels (STEP, LINEAR with quaternion slerp, CUBICSPLINE), by linear blend skinning as
+- :func:`read_gltf_animation` — that mesh posed by an animation at its key times (a baked
+  animation) or at a steady rate (sparse keys; STEP, LINEAR with quaternion slerp,
+  CUBICSPLINE), by linear blend skinning as
   the glTF specification defines it (``Σ w · global(joint) · inverseBind · v``): the body
   frames, in the same vertex order.
 
@@ -306,6 +307,28 @@ def read_gltf_skinned_mesh(path: str | os.PathLike[str], n_vertices: int | None 
     return mesh
 
 
+#: Frame rate of an animation whose keys are not evenly spaced (sparse keyframes), when
+#: none is asked for.
+RESAMPLE_FPS = 30.0
+
+
+def _frame_times(keys: np.ndarray, fps: float | None) -> tuple[np.ndarray, float | None]:
+    """Frame times from the channels' key times ``keys`` (sorted, unique) and a requested
+    rate: the keys themselves when evenly spaced and no other rate is asked for."""
+    if len(keys) < 2:
+        return keys, None
+    steps = np.diff(keys)
+    even = steps.max() <= 1.01 * steps.min()
+    own = float(1.0 / np.mean(steps)) if even else None
+    if fps is None and own is not None:
+        return keys, own
+    rate = float(fps) if fps is not None else RESAMPLE_FPS
+    if own is not None and abs(rate - own) <= 1e-6 * own:
+        return keys, own
+    count = int(np.floor((keys[-1] - keys[0]) * rate + 1e-9)) + 1
+    return keys[0] + np.arange(count) / rate, rate
+
+
 class SkinnedAnimation:
     """A glTF avatar's skinned mesh posed by one of its animations, frame by frame (each
     frame computed when asked for: memory does not grow with the animation's length).
@@ -313,13 +336,17 @@ class SkinnedAnimation:
     Attributes
     ----------
     times : (f,) float64
-        The key times of the animation's channels, seconds (one 0 without animation).
+        The frame times, seconds: the channels' key times when they are evenly spaced (a
+        baked animation), else every ``1 / fps`` from the first key to the last (``fps``
+        given, else :data:`RESAMPLE_FPS`); one 0 without animation.
+    fps : float or None
+        The frames' rate (None for a single frame).
     n_vertices : int
         Vertices of the skinned mesh (the order of :func:`read_gltf_skinned_mesh`).
     """
 
     def __init__(self, path: str | os.PathLike[str], n_vertices: int | None = None,
-                 animation: int | str = 0) -> None:
+                 animation: int | str = 0, fps: float | None = None) -> None:
         g = self._g = _open(path)
         self._skin = _skin_of(g, n_vertices)
         self.n_vertices = len(self._skin.rest)
@@ -344,8 +371,9 @@ class SkinnedAnimation:
                                            g.accessor(smp["input"]).ravel(),
                                            g.accessor(smp["output"]),
                                            smp.get("interpolation", "LINEAR")))
-            self.times = (np.unique(np.concatenate([c[2] for c in self._channels]))
-                          if self._channels else np.zeros(1))
+            keys = (np.unique(np.concatenate([c[2] for c in self._channels]))
+                    if self._channels else np.zeros(1))
+        self.times, self.fps = _frame_times(keys, fps)
 
     def __len__(self) -> int:
         return len(self.times)
@@ -365,10 +393,11 @@ class SkinnedAnimation:
 
 
 def read_gltf_animation(path: str | os.PathLike[str], n_vertices: int | None = None,
-                        animation: int | str = 0) -> np.ndarray:
+                        animation: int | str = 0, fps: float | None = None) -> np.ndarray:
     """The skinned mesh of a glTF avatar posed by ``animation`` (its index, or its name) at
-    every key time of its channels, ``(f, n, 3)`` float64 world positions in the vertex
-    order of :func:`read_gltf_skinned_mesh` (a file without animations gives one frame: the
-    joints as stored). :class:`SkinnedAnimation` computes them one at a time."""
-    a = SkinnedAnimation(path, n_vertices, animation)
+    the frame times of :class:`SkinnedAnimation` (which computes them one at a time),
+    ``(f, n, 3)`` float64 world positions in the vertex order of
+    :func:`read_gltf_skinned_mesh` (a file without animations gives one frame: the joints
+    as stored)."""
+    a = SkinnedAnimation(path, n_vertices, animation, fps)
     return np.stack([a.frame(i) for i in range(len(a))])

@@ -29,8 +29,8 @@ import numpy as np
 from ..errors import InvalidMeshError, MeshFormatError, MeshMismatchError
 from .atomic import atomic_write, temp_sibling
 
-__all__ = ["USD_SUFFIXES", "UsdaWriter", "read_usd_frames", "read_usd_mesh", "usd_identifier",
-           "write_usda"]
+__all__ = ["USD_SUFFIXES", "UsdaWriter", "read_usd_frames", "read_usd_mesh", "usd_frames_per_second",
+           "usd_identifier", "write_usda"]
 
 #: Suffixes read as USD layers (``.usda`` and ``.usd`` are also written).
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
@@ -258,6 +258,17 @@ def _pick_mesh(stage, p: Path, n_points: int | None = None):
             if k == n_points:
                 return m
     return max(meshes, key=lambda mk: mk[1])[0]
+
+
+def usd_frames_per_second(path: str | os.PathLike[str]) -> float | None:
+    """The layer's ``timeCodesPerSecond`` (None when it cannot be read)."""
+    try:
+        from pxr import Sdf
+
+        layer = Sdf.Layer.FindOrOpen(str(path))
+        return None if layer is None else float(layer.timeCodesPerSecond)
+    except Exception:  # noqa: BLE001 - the rate is a nicety; the frames say what is wrong
+        return None
 
 
 def read_usd_frames(path: str | os.PathLike[str], n_points: int | None = None) -> np.ndarray:
