@@ -674,6 +674,40 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 # ----------------------------------------------------------------------------- demo
 
 
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from .inspect_file import inspect_file
+
+    for path in args.files:
+        info = inspect_file(path)
+        if args.json:
+            print(json.dumps(_jsonable(info)))
+            continue
+        print(info["path"])
+        m = info.get("mesh")
+        if m:
+            closed = (f"closed, wound {m['wound']}" if m["closed"]
+                      else f"open ({m['open_edges']} border edges)")
+            print(f"  mesh: {m['vertices']} vertices, {m['triangles']} triangles, "
+                  f"{m['pieces']} piece{'s' if m['pieces'] != 1 else ''}, "
+                  f"{'UVs' if m['uvs'] else 'no UVs'}, {closed}")
+            h = max(m["size"])
+            print(f"  size {' x '.join(f'{x:.4g}' for x in m['size'])} (file units): "
+                  f"{h:.3g} m tall if in metres, {h * 0.01:.3g} m if in centimetres, "
+                  f"{h * 0.001:.3g} m if in millimetres")
+        a = info.get("animation")
+        if a and "animations" in a:
+            names = ", ".join(repr(s["name"]) for s in a["skinned_meshes"])
+            print(f"  skinned meshes: {names}")
+            for an in a["animations"]:
+                fps = f"{an['fps']:.4g} fps" if an["fps"] else "one frame"
+                print(f"  animation {an['index']} {an['name']!r}: {an['frames']} frames, "
+                      f"{fps}, {an['seconds']:.3g} s")
+        elif a:
+            fps = f", {a['fps']:.4g} fps" if a["fps"] else ""
+            print(f"  frames: {a['frames']} of {a['vertices_per_frame']} vertices{fps}")
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .api import bind
     from .io.mesh import read_mesh, write_mesh
@@ -887,6 +921,15 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _dress_options(p)
     p.set_defaults(run=_cmd_sequence)
+
+    p = sub.add_parser("inspect", help="what a mesh or animation file holds, as redress "
+                       "reads it",
+                       description="Counts, UVs, pieces, whether a mesh is closed and wound "
+                       "outward, its height in a few units; for animations the frames and "
+                       "rate, and a glTF avatar's skinned meshes and animations.")
+    p.add_argument("files", nargs="+", metavar="FILE", help="mesh, frames or avatar files")
+    p.add_argument("--json", action="store_true", help="one JSON object per file")
+    p.set_defaults(run=_cmd_inspect)
 
     p = sub.add_parser("demo", help="dress the bundled garments in the bundled poses",
                        description="Dress the bundled garments on the bundled bodies and "

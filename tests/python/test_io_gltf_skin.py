@@ -296,3 +296,24 @@ def test_frame_times_keep_baked_keys_and_resample_sparse_ones() -> None:
     t, fps = _frame_times(baked, 10.0)  # another rate asked for
     np.testing.assert_allclose(t, [0.0, 0.1])
     assert _frame_times(np.zeros(1), None)[1] is None
+
+
+def test_redress_inspect_lists_meshes_and_animations(tmp_path: Path, capsys) -> None:
+    """`redress inspect`: counts and closure of a mesh, an avatar's skinned meshes and
+    animations, and a clear non-zero exit for a missing file."""
+    from redress.cli import main
+
+    path = tmp_path / "leg.glb"
+    _leg_glb(path)
+    rest = Path(__file__).resolve().parents[2] / "python" / "redress" / "data" / "female" / "rest.obj"
+    assert main(["inspect", str(rest), str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "13380 vertices, 26756 triangles, 1 piece, no UVs, closed, wound outward" in out
+    assert "8 vertices, 6 triangles" in out and "skinned meshes: 'leg'" in out
+    assert "animation 0 'kick': 2 frames, 1 fps, 1 s" in out
+    assert main(["inspect", "--json", str(path)]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["mesh"]["closed"] is False and info["mesh"]["open_edges"] == 8
+    assert info["animation"]["animations"][0]["name"] == "kick"
+    assert main(["inspect", str(tmp_path / "missing.obj")]) == 2
+    assert "not found" in capsys.readouterr().err
