@@ -703,6 +703,9 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
                 print(f"  animation {an['index']} {an['name']!r}: {an['frames']} frames, "
                       f"{fps}, {an['seconds']:.3g} s")
         elif a:
+            for mesh in a.get("meshes", []):
+                print(f"  USD mesh {mesh['path']}: {mesh['points']} points, "
+                      f"{mesh['time_samples']} time samples")
             fps = f", {a['fps']:.4g} fps" if a["fps"] else ""
             print(f"  frames: {a['frames']} of {a['vertices_per_frame']} vertices{fps}")
     return 0

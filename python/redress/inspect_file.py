@@ -59,7 +59,24 @@ def _animation_facts(path: Path) -> dict[str, Any]:
         skinned = [{"name": nd.get("name", ""), "mesh": nd["mesh"]}
                    for nd in g.doc.get("nodes", []) if "mesh" in nd and "skin" in nd]
         out = {"skinned_meshes": skinned, "animations": anims}
-    elif suffix in (".usd", ".usda", ".usdc", ".usdz", ".npz", ".npy", ".pc2") or path.is_dir():
+    elif suffix in (".usd", ".usda", ".usdc", ".usdz"):
+        from .io.frames import read_frames
+        from .io.usd import _open_stage
+
+        stage = _open_stage(path, skinned=False)  # names a missing usd-core
+        from pxr import Usd, UsdGeom
+
+        meshes = []
+        for q in stage.Traverse():
+            if q.IsA(UsdGeom.Mesh):
+                attr = UsdGeom.Mesh(q).GetPointsAttr()
+                pts = attr.Get(Usd.TimeCode.EarliestTime())
+                meshes.append({"path": str(q.GetPath()), "points": 0 if pts is None else len(pts),
+                               "time_samples": len(attr.GetTimeSamples())})
+        seq = read_frames(path)
+        out = {"meshes": meshes, "frames": len(seq), "vertices_per_frame": seq.n_vertices,
+               "fps": seq.fps}
+    elif suffix in (".npz", ".npy", ".pc2") or path.is_dir():
         from .io.frames import read_frames
 
         seq = read_frames(path)

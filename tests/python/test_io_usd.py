@@ -290,3 +290,17 @@ def test_sequence_outputs_play_at_the_frames_own_rate(tmp_path: Path) -> None:
         out = tmp_path / f"g{rate}.usda"
         assert main([*args, "--output", str(out), *extra]) == 0
         assert Usd.Stage.Open(str(out)).GetTimeCodesPerSecond() == rate
+
+
+def test_redress_inspect_usd(tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch) -> None:
+    from redress.cli import main
+
+    write_usda(tmp_path / "a.usda", _frames(k=3), FACES, fps=25)
+    monkeypatch.setitem(sys.modules, "pxr", None)  # without usd-core: one clear error
+    assert main(["inspect", str(tmp_path / "a.usda")]) == 2
+    assert "usd-core" in capsys.readouterr().err
+    monkeypatch.undo()
+    pytest.importorskip("pxr")
+    assert main(["inspect", str(tmp_path / "a.usda")]) == 0
+    out = capsys.readouterr().out
+    assert "USD mesh /garment: 4 points, 3 time samples" in out and "3 of 4 vertices, 25 fps" in out
