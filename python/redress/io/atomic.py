@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_dir", "atomic_write", "commit_temp", "temp_sibling"]
+__all__ = ["FrameFileWriter", "atomic_dir", "atomic_write", "commit_temp", "temp_sibling"]
 
 
 def _umask() -> int:
@@ -105,3 +105,49 @@ def atomic_dir(path: str | os.PathLike[str]) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+class FrameFileWriter:
+    """Frames appended to a temporary file next to ``path``, put in place by :meth:`close`.
+
+    The life cycle of the streamed point-cache writers (PC2, USD): ``_file`` (opened in
+    ``mode``, UTF-8 text or binary) and ``_tmp`` are the temporary; a subclass writes
+    frames, counts them in ``num_frames`` and defines :meth:`close`. Used as a context
+    manager it closes on any exit, so an interrupted run (``KeyboardInterrupt`` included)
+    leaves a valid file of the frames appended so far; if no frame was appended when an
+    exception occurs, nothing is written.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], mode: str) -> None:
+        self.path = Path(path)
+        self.num_frames = 0
+        fd, self._tmp = temp_sibling(self.path)
+        kwargs: dict[str, Any] = {} if "b" in mode else {"encoding": "utf-8", "newline": "\n"}
+        self._file = os.fdopen(fd, mode, **kwargs)
+
+    @property
+    def closed(self) -> bool:
+        """True once the file was committed or discarded."""
+        return self._file.closed
+
+    def close(self) -> None:  # pragma: no cover - every subclass defines it
+        raise NotImplementedError
+
+    def abort(self) -> None:
+        """Discard the temporary file; ``path`` is left untouched."""
+        self._file.close()
+        with contextlib.suppress(OSError):
+            self._tmp.unlink()
+
+    def __enter__(self) -> Any:
+        return self
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        if exc_type is not None and self.num_frames == 0:
+            self.abort()
+        else:
+            self.close()
+
+    def __del__(self) -> None:  # never leave a stray temporary behind
+        if getattr(self, "_file", None) is not None and not self._file.closed:
+            self.abort()

@@ -9,16 +9,15 @@ vertex order.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import struct
 from pathlib import Path
-from typing import NamedTuple, Self
+from typing import NamedTuple
 
 import numpy as np
 
 from ..errors import InvalidMeshError, MeshFormatError, MeshMismatchError
-from .atomic import atomic_write, commit_temp, temp_sibling
+from .atomic import FrameFileWriter, atomic_write, commit_temp
 
 __all__ = ["PC2_MAGIC", "Pc2Header", "Pc2Writer", "read_pc2", "read_pc2_header", "write_pc2"]
 
@@ -101,7 +100,7 @@ def write_pc2(
         f.write(a.tobytes())
 
 
-class Pc2Writer:
+class Pc2Writer(FrameFileWriter):
     """Append frames to a ``.pc2`` file one at a time.
 
     Frames go to a temporary file next to ``path``; :meth:`close` patches the frame
@@ -122,20 +121,12 @@ class Pc2Writer:
 
     def __init__(self, path: str | os.PathLike[str], num_points: int | None = None,
                  start: float = 0.0, sample_rate: float = 1.0) -> None:
-        self.path = Path(path)
+        super().__init__(path, "wb")
         self.num_points = num_points
         self.start = float(start)
         self.sample_rate = float(sample_rate)
-        self.num_frames = 0
-        fd, self._tmp = temp_sibling(self.path)
-        self._file = os.fdopen(fd, "wb")
         self._file.write(_HEADER.pack(PC2_MAGIC, 1, num_points or 0, self.start,
                                       self.sample_rate, 0))
-
-    @property
-    def closed(self) -> bool:
-        """True once the file was committed or discarded."""
-        return self._file.closed
 
     def append(self, frame: np.ndarray) -> None:
         """Append one frame of positions, shape ``(num_points, 3)``."""
@@ -163,22 +154,3 @@ class Pc2Writer:
         except BaseException:
             self.abort()
             raise
-
-    def abort(self) -> None:
-        """Discard the temporary file; ``path`` is left untouched."""
-        self._file.close()
-        with contextlib.suppress(OSError):
-            self._tmp.unlink()
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
-        if exc_type is not None and self.num_frames == 0:
-            self.abort()
-        else:
-            self.close()
-
-    def __del__(self) -> None:  # never leave a stray temporary behind
-        if getattr(self, "_file", None) is not None and not self._file.closed:
-            self.abort()

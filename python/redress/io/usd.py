@@ -22,12 +22,11 @@ import os
 import re
 import shutil
 from pathlib import Path
-from typing import IO, Self
 
 import numpy as np
 
 from ..errors import InvalidMeshError, MeshFormatError, MeshMismatchError
-from .atomic import atomic_write, temp_sibling
+from .atomic import FrameFileWriter, atomic_write
 
 __all__ = ["USD_SUFFIXES", "UsdaWriter", "read_usd_frames", "read_usd_mesh", "usd_frames_per_second",
            "usd_identifier", "write_usda"]
@@ -56,7 +55,7 @@ def _ints(a: np.ndarray) -> str:
     return "[" + ", ".join(map(str, np.asarray(a, dtype=np.int64).ravel().tolist())) + "]"
 
 
-class UsdaWriter:
+class UsdaWriter(FrameFileWriter):
     """Append garment frames ``(n, 3)`` to a USD ASCII layer, one at a time.
 
     Parameters
@@ -97,15 +96,8 @@ class UsdaWriter:
                        np.asarray(face_texcoords, dtype=np.int64))
         self.name = usd_identifier(name)
         self.num_points: int | None = None
-        self.num_frames = 0
         self._extents: list[np.ndarray] = []
-        fd, self._tmp = temp_sibling(self.path)
-        self._file: IO[str] = os.fdopen(fd, "w", encoding="utf-8", newline="\n")
-
-    @property
-    def closed(self) -> bool:
-        """True once the layer was written or discarded."""
-        return self._file.closed
+        super().__init__(path, "w")
 
     def append(self, frame: np.ndarray) -> None:
         """Append one frame of positions ``(n, 3)`` (float32 precision in the file)."""
@@ -168,25 +160,6 @@ class UsdaWriter:
         finally:
             with contextlib.suppress(OSError):
                 self._tmp.unlink()
-
-    def abort(self) -> None:
-        """Discard the frames; ``path`` is left untouched."""
-        self._file.close()
-        with contextlib.suppress(OSError):
-            self._tmp.unlink()
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
-        if exc_type is not None and self.num_frames == 0:
-            self.abort()
-        else:
-            self.close()
-
-    def __del__(self) -> None:  # never leave a stray temporary behind
-        if getattr(self, "_file", None) is not None and not self._file.closed:
-            self.abort()
 
 
 def write_usda(path: str | os.PathLike[str], frames: np.ndarray, faces: np.ndarray,
