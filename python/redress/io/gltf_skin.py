@@ -89,14 +89,22 @@ class _Gltf:
         if used:  # their accessors hold no data of their own: refused, not read as zeros
             raise MeshFormatError(f"{path}: compressed geometry ({', '.join(sorted(used))}) is "
                                   "not read; export the avatar without mesh compression")
-        self.buffers = [self._buffer(b, bin_chunk) for b in self.doc.get("buffers", [])]
+        self._bin = bin_chunk
+        # Read on first use: telling whether a file holds a skin needs the JSON only.
+        self._buffers: dict[int, bytes] = {}
 
-    def _buffer(self, b: dict, bin_chunk: bytes | None) -> bytes:
+    def buffer(self, i: int) -> bytes:
+        """Buffer ``i``'s bytes (the GLB's binary chunk, a data URI or a file beside)."""
+        if i not in self._buffers:
+            self._buffers[i] = self._buffer(self.doc["buffers"][i])
+        return self._buffers[i]
+
+    def _buffer(self, b: dict) -> bytes:
         uri = b.get("uri")
         if uri is None:
-            if bin_chunk is None:
+            if self._bin is None:
                 raise MeshFormatError(f"{self.path}: a buffer without data")
-            return bin_chunk
+            return self._bin
         if uri.startswith("data:"):
             return base64.b64decode(uri.split(",", 1)[1])
         file = self.path.parent / uri
@@ -115,7 +123,7 @@ class _Gltf:
         if "bufferView" not in acc:
             return np.zeros((count, width))
         view = self.doc["bufferViews"][acc["bufferView"]]
-        data = self.buffers[view["buffer"]]
+        data = self.buffer(view["buffer"])
         start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
         item = dtype.itemsize * width
         stride = view.get("byteStride") or item
@@ -200,9 +208,9 @@ def _sample(times: np.ndarray, values: np.ndarray, mode: str, t: float,
     return _slerp(v[k], v[k + 1], u) if rotation else v[k] + u * (v[k + 1] - v[k])
 
 
-def _skinned_mesh(g: _Gltf, n_vertices: int | None) -> tuple[int, dict]:
-    """``(node index, node)`` of the skinned mesh with ``n_vertices`` vertices (the first),
-    else with the most."""
+def _skinned_mesh(g: _Gltf, n_vertices: int | None) -> dict:
+    """The node of the skinned mesh with ``n_vertices`` vertices (the first), else of the
+    one with the most."""
     found = []
     for k, nd in enumerate(g.doc.get("nodes", [])):
         if "mesh" in nd and "skin" in nd:
@@ -212,11 +220,10 @@ def _skinned_mesh(g: _Gltf, n_vertices: int | None) -> tuple[int, dict]:
     if not found:
         raise MeshFormatError(f"{g.path}: no skinned mesh (a node with a mesh and a skin)")
     if n_vertices is not None:
-        for n, k, nd in found:
+        for n, _, nd in found:
             if n == n_vertices:
-                return k, nd
-    n, k, nd = max(found, key=lambda f: f[0])
-    return k, nd
+                return nd
+    return max(found, key=lambda f: (f[0], -f[1]))[2]
 
 
 def _open(path: str | os.PathLike[str]) -> _Gltf:
@@ -287,7 +294,7 @@ class _Skin:
 
 def _skin_of(g: _Gltf, n_vertices: int | None) -> _Skin:
     with _guard(g.path):
-        return _Skin(g, _skinned_mesh(g, n_vertices)[1])
+        return _Skin(g, _skinned_mesh(g, n_vertices))
 
 
 def read_gltf_skinned_mesh(path: str | os.PathLike[str], n_vertices: int | None = None):
