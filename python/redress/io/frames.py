@@ -250,8 +250,9 @@ def read_frames(path: str | os.PathLike[str], n_vertices: int | None = None,
         mapped), ``.pc2`` (memory mapped), a USD layer (``.usd``/``.usda``/``.usdc``/
         ``.usdz``: the time samples of the points of its mesh with ``n_vertices`` points,
         a UsdSkel avatar posed by its animation; read with Pixar's ``usd-core`` package),
-        a skinned glTF avatar (``.glb``/``.gltf``: its skinned mesh posed by its first
-        animation at every key time, :func:`redress.io.gltf_skin.read_gltf_animation`),
+        a skinned glTF avatar (``.glb``/``.gltf``: its skinned mesh posed by
+        ``animation`` at its key times, or at 30 fps where the keys are sparse:
+        :class:`redress.io.gltf_skin.SkinnedAnimation`; ``fps`` set to the rate),
         a folder of numbered ``.obj``/``.ply``
         files (natural numeric order: ``frame_2`` before ``frame_10``), or a single
         mesh file (one frame).
