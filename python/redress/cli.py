@@ -360,6 +360,9 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
         raise InvalidOptionError("--split-pieces takes exactly one --garment")
     meshes = [read_mesh(g) for g in garments]
     rest = read_mesh(args.body_rest)
+    if args.animation != "0" and Path(args.frames).suffix.lower() not in (".glb", ".gltf"):
+        raise InvalidOptionError(f"--animation picks one of a glTF avatar's animations; "
+                                 f"{args.frames} is not a .glb/.gltf file")
     frames = read_frames(args.frames, n_vertices=len(rest.vertices), faces=rest.faces,
                          animation=_animation(args.animation))
     if args.fps is None:  # the animation's own rate (USD, glTF), else 24

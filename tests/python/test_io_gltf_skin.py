@@ -317,3 +317,15 @@ def test_redress_inspect_lists_meshes_and_animations(tmp_path: Path, capsys) -> 
     assert info["animation"]["animations"][0]["name"] == "kick"
     assert main(["inspect", str(tmp_path / "missing.obj")]) == 2
     assert "not found" in capsys.readouterr().err
+
+
+def test_animation_option_needs_a_gltf_avatar(tmp_path: Path, capsys) -> None:
+    from redress.cli import main
+
+    data = Path(__file__).resolve().parents[2] / "python" / "redress" / "data" / "female"
+    frames = tmp_path / "f.npz"
+    np.savez(frames, vertices=read_mesh(data / "rest.obj").vertices[None])
+    assert main(["sequence", "--garment", str(data / "female_sportsuit01.obj"), "--body-rest",
+                 str(data / "rest.obj"), "--frames", str(frames), "--output",
+                 str(tmp_path / "o.npz"), "--animation", "walk", "--quiet"]) == 2
+    assert "--animation" in capsys.readouterr().err and not (tmp_path / "o.npz").exists()
