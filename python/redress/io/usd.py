@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InvalidMeshError, MeshFormatError, MeshMismatchError
+from ..errors import InvalidMeshError, InvalidOptionError, MeshFormatError, MeshMismatchError
 from .atomic import FrameFileWriter, atomic_write
 
 __all__ = ["USD_SUFFIXES", "UsdaWriter", "read_usd_frames", "read_usd_mesh", "usd_frames_per_second",
@@ -86,8 +86,8 @@ class UsdaWriter(FrameFileWriter):
             raise MeshMismatchError(f"{self.path}: faces must be (m, 3), got {self.faces.shape}")
         if not (np.isfinite(fps) and fps > 0 and np.isfinite(meters_per_unit)
                 and meters_per_unit > 0):
-            raise ValueError(f"fps and meters_per_unit must be positive, got {fps}, "
-                             f"{meters_per_unit}")
+            raise InvalidOptionError(f"fps and meters_per_unit must be positive, got {fps}, "
+                                     f"{meters_per_unit}")
         self.fps = float(fps)
         self.meters_per_unit = float(meters_per_unit)
         self.uv = None
@@ -121,7 +121,7 @@ class UsdaWriter(FrameFileWriter):
         return (
             "#usda 1.0\n(\n"
             f'    defaultPrim = "{self.name}"\n'
-            '    doc = "Garment dressed by redress: points sampled once per frame"\n'
+            '    doc = "Written by redress: points sampled once per frame"\n'
             f"    endTimeCode = {last}\n"
             f"    metersPerUnit = {self.meters_per_unit:.17g}\n"
             "    startTimeCode = 0\n"
