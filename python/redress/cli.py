@@ -359,6 +359,13 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
     if args.split_pieces and len(garments) != 1:
         raise InvalidOptionError("--split-pieces takes exactly one --garment")
     meshes = [read_mesh(g) for g in garments]
+    if args.body_rest is None:
+        avatar = Path(args.frames).suffix.lower() in (".glb", ".gltf", ".usd", ".usda", ".usdc",
+                                                      ".usdz")
+        if not avatar:
+            raise InvalidOptionError("--body-rest is needed unless --frames is an avatar file "
+                                     "(.glb/.gltf/.usd*) holding the body")
+        args.body_rest = args.frames  # its body as stored: the bind pose
     rest = read_mesh(args.body_rest)
     if args.animation != "0" and Path(args.frames).suffix.lower() not in (".glb", ".gltf"):
         raise InvalidOptionError(f"--animation picks one of a glTF avatar's animations; "
@@ -887,10 +894,12 @@ def _parser() -> argparse.ArgumentParser:
                        "Several --garment are layers, inner first, one --output each.")
     p.add_argument("--garment", action="append", required=True, metavar="G",
                    help="garment at rest (repeat for layers, inner first)")
-    p.add_argument("--body-rest", required=True, metavar="R", help="rest body mesh")
+    p.add_argument("--body-rest", metavar="R",
+                   help="rest body mesh (default, for frames from an avatar file: the "
+                   "avatar's body as stored)")
     p.add_argument("--frames", required=True, metavar="F",
-                   help="body frames: .npz ('vertices'), .npy, .pc2, .usd (needs usd-core) "
-                   "or a folder of OBJ/PLY")
+                   help="body frames: .npz ('vertices'), .npy, .pc2, .usd (needs usd-core), "
+                   "an animated glTF avatar, or a folder of OBJ/PLY")
     p.add_argument("--output", action="append", required=True, metavar="OUT",
                    help=".npz, .pc2, .glb, .usda or folder (one per --garment)")
     p.add_argument("--animation", default="0", metavar="A",

@@ -274,6 +274,10 @@ def test_makehuman_body_as_a_skinned_avatar(tmp_path: Path) -> None:
                  "rest.obj"), "--frames", str(root / "sequences" / "run01_transition.npz"),
                  "--output", str(tmp_path / "b.npz"),
                  *fast]) == 0
+    assert main(["sequence", "--garment", str(garment), "--frames", str(path), "--output",
+                 str(tmp_path / "c.npz"), *fast]) == 0  # the avatar is its own rest body
+    np.testing.assert_array_equal(np.load(tmp_path / "c.npz")["vertices"],
+                                  np.load(tmp_path / "a.npz")["vertices"])
     a, b = np.load(tmp_path / "a.npz")["vertices"], np.load(tmp_path / "b.npz")["vertices"]
     assert a.shape == (24, len(read_mesh(garment).vertices), 3)
     d = np.linalg.norm(a - b, axis=2)
@@ -329,3 +333,6 @@ def test_animation_option_needs_a_gltf_avatar(tmp_path: Path, capsys) -> None:
                  str(data / "rest.obj"), "--frames", str(frames), "--output",
                  str(tmp_path / "o.npz"), "--animation", "walk", "--quiet"]) == 2
     assert "--animation" in capsys.readouterr().err and not (tmp_path / "o.npz").exists()
+    assert main(["sequence", "--garment", str(data / "female_sportsuit01.obj"), "--frames",
+                 str(frames), "--output", str(tmp_path / "o.npz"), "--quiet"]) == 2
+    assert "--body-rest is needed" in capsys.readouterr().err
