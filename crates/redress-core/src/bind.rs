@@ -122,6 +122,8 @@ pub struct Binding {
     /// has to be stretched to fit outside it at rest; holding it to its modelled size would
     /// only pull it into the body in every pose (and move it when the pose is the rest).
     pub working: Springs,
+    /// The [`crate::position_adjust::sweep_order`] of `working` `(e,)`, worked out once.
+    pub sweep: Vec<u32>,
     /// Vertex adjacency (offsets, neighbours).
     pub adjacency: (Vec<u32>, Vec<u32>),
     /// The distance map `(n,)`.
@@ -198,6 +200,7 @@ impl Binding {
             (start, RepairReport::default())
         };
         let anchors = distance_map(stacked.as_ref().unwrap_or(&body), &bound, options.anchor);
+        let sweep = crate::position_adjust::sweep_order(&working.edges, bound.len());
         let mut b = Self {
             body,
             layers,
@@ -205,6 +208,7 @@ impl Binding {
             faces: garment.faces,
             rest: garment.positions,
             bound,
+            sweep,
             working: working.clone(),
             springs,
             adjacency,

@@ -6,7 +6,9 @@ use crate::collider::Colliders;
 use crate::error::{Error, Result};
 use crate::mesh::edge_triangles;
 use crate::pcg::{pcg, BlockMatrix};
-use crate::position_adjust::{collision_planes, position_adjust_in, AdjustOptions, Springs};
+use crate::position_adjust::{
+    collision_planes, position_adjust_in_order, sweep_order, AdjustOptions, Springs,
+};
 use crate::surface::Surface;
 use glam::{DMat3, DVec3};
 
@@ -170,6 +172,8 @@ pub struct DrapeModel {
     pub area: Vec<f64>,
     /// Stretch springs for strain control.
     pub edges: Springs,
+    /// Their [`crate::position_adjust::sweep_order`] `(e,)`, worked out once.
+    sweep: Vec<u32>,
     /// Extra force on each vertex `(n, 3)`, newtons, for the next [`drape`] (empty = none).
     pub external: Vec<DVec3>,
     matrix: BlockMatrix,
@@ -255,11 +259,13 @@ impl DrapeModel {
                 ],
             })
             .collect();
+        let sweep = sweep_order(&edges.edges, area.len());
         Self {
             springs: list,
             n_stretch: edges.edges.len(),
             area,
             edges,
+            sweep,
             external: Vec::new(),
             matrix,
         }
@@ -481,7 +487,7 @@ fn respond(
     // Strain control within the body's collision planes, then the exact collision response.
     let near = col.hits(&p, hints, clearance);
     let planes = collision_planes(&near, pinned, clearance);
-    position_adjust_in(&mut p, &model.edges, &weight, &pa, &planes);
+    position_adjust_in_order(&mut p, &model.edges, &model.sweep, &weight, &pa, &planes);
     // The planes bound every predicted vertex after adjustment; the vertices resting on
     // theirs are the contacts (the dress round after the drape restores exactness).
     for i in 0..n {

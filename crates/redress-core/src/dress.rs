@@ -8,7 +8,7 @@ use crate::cusp_smooth::CuspModel;
 use crate::drape::{drape_in, DrapeModel, DrapeOptions, DrapeReport};
 use crate::error::{Error, Result};
 use crate::position_adjust::{
-    collision_planes, plane_within_reach, position_adjust_in, AdjustOptions, Plane,
+    collision_planes, plane_within_reach, position_adjust_in_order, AdjustOptions, Plane,
 };
 use crate::recover::{
     recover_edge_list, recover_edges, recover_layer_edge_list, recover_layer_edges,
@@ -549,7 +549,7 @@ fn cap_stretch(
         stop_on_stall: true,
     };
     let prev = x.to_vec();
-    position_adjust_in(x, &b.working, &weight, &cap, &planes);
+    position_adjust_in_order(x, &b.working, &b.sweep, &weight, &cap, &planes);
     let moved: Vec<usize> = (0..x.len()).filter(|&i| x[i] != prev[i]).collect();
     let fresh: Vec<SignedHit> = moved
         .par_iter()
@@ -810,7 +810,14 @@ impl Rounds<'_> {
             let t = Instant::now();
             let weight: Vec<f64> = pinned.iter().map(|&p| if p { 0.0 } else { 1.0 }).collect();
             let planes = collision_planes(&hits, pinned, opt.clearance);
-            let r = position_adjust_in(x, springs, &weight, self.pa, &planes);
+            let r = position_adjust_in_order(
+                x,
+                springs,
+                &self.binding.sweep,
+                &weight,
+                self.pa,
+                &planes,
+            );
             if let Some(normals) = self.normals {
                 let b = self.binding;
                 untangle(

@@ -132,12 +132,31 @@ pub fn position_adjust_in(
     opt: &AdjustOptions,
     planes: &[Option<Plane>],
 ) -> AdjustReport {
+    let order = sweep_order(&springs.edges, weight.len());
+    position_adjust_in_order(x, springs, &order, weight, opt, planes)
+}
+
+/// [`position_adjust_in`] with the springs' [`sweep_order`] `order` `(e,)` worked out by the
+/// caller once for all its calls (the order depends on the edges alone; working it out took
+/// 234 µs of the 296 µs a call spends before its first pass, on 10.4k springs).
+pub fn position_adjust_in_order(
+    x: &mut [DVec3],
+    springs: &Springs,
+    order: &[u32],
+    weight: &[f64],
+    opt: &AdjustOptions,
+    planes: &[Option<Plane>],
+) -> AdjustReport {
+    if order.len() != springs.edges.len() {
+        // Not these springs' order: work it out rather than index past them.
+        return position_adjust_in(x, springs, weight, opt, planes);
+    }
     let mut report = AdjustReport::default();
     // Stop early once the worst violation stalls: where the constraints conflict (a
     // garment that must stretch over an LBS artefact) more passes only cost time.
     let mut history: Vec<f64> = Vec::with_capacity(opt.max_passes.min(1024));
     let (lo, hi) = ((1.0 - opt.compression).max(0.0), 1.0 + opt.threshold);
-    let prepared = prepared_springs(springs, weight, lo, hi);
+    let prepared = prepared_springs(springs, order, weight, lo, hi);
     let overshoot = (opt.omega - 1.0).clamp(0.0, 0.99);
     for pass in 0..opt.max_passes {
         let mut worst = 0.0f64;
@@ -218,10 +237,16 @@ struct Prepared {
     movable: bool,
 }
 
-fn prepared_springs(springs: &Springs, weight: &[f64], lo: f64, hi: f64) -> Vec<Prepared> {
-    sweep_order(&springs.edges, weight.len())
-        .into_iter()
-        .map(|k| {
+fn prepared_springs(
+    springs: &Springs,
+    order: &[u32],
+    weight: &[f64],
+    lo: f64,
+    hi: f64,
+) -> Vec<Prepared> {
+    order
+        .iter()
+        .map(|&k| {
             let (e, l0) = (springs.edges[k as usize], springs.rest[k as usize]);
             let (wi, wj) = (weight[e[0] as usize], weight[e[1] as usize]);
             let wsum = wi + wj;
