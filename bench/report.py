@@ -155,11 +155,13 @@ angle-weighted pseudo-normals; `redress.reference.steps`), its candidate search 
 count of nearest vertices that still finds the exact closest points of this garment
 (`bench/peers/compare.py` `steps_k`); redress_paper_steps = `Binding.dress` running the
 references' per-pose steps (`PAPER_STEPS`: conform, then 4 × (3 adjustment passes, vertex
-recovery), one thread), timed interleaved with both: the like-for-like speed ratio is
-StepsReference's time over it; MakeHuman LBS is read from the shared assets (quality only). "×
-skinning" is the method's time over the skinning peer's. Inside counts garment vertices inside
-the posed body (winding number > 0.5) outside the self-contact zone; crossing edges are garment
-edges crossing the body surface outside that zone.
+recovery), one thread), timed interleaved with both (five of its samples a round, one of
+each reference's: its 20 ms samples are the ones a burst of load moves): the like-for-like
+speed ratio is StepsReference's median time over its median; MakeHuman LBS is read from the
+shared assets (quality only). "× skinning" is the method's time over the skinning peer's.
+Inside counts garment vertices inside the posed body (winding number > 0.5) outside the
+self-contact zone; crossing edges are garment edges crossing the body surface outside that
+zone.
 
 {peer_table(res)}
 ## Scaling

@@ -26,6 +26,12 @@ PAPER_STEPS = {"rounds": 4, "adjust_passes": 3, "edge_recovery": False, "untangl
                "drape_steps": 0, "relax_iterations": 0, "cusp_steps": 0, "stretch_cap": 0.0,
                "threads": 1}
 
+#: Samples of redress's paper-steps dress per round (the references get one): its ~20 ms
+#: samples, five in all, let two slow ones (a burst of another process on this shared
+#: machine) set the median — session 18: male_casualsuit03 × fight01 at 33.4 ms against a
+#: steady 23.6 ms the run before, while the 270 ms reference samples moved by 2%.
+STEPS_SAMPLES_PER_ROUND = 5
+
 #: Candidate counts tried for StepsReference's closest-point search, cheapest first.
 STEPS_K = (4, 8, 16, 32, 64)
 
@@ -81,8 +87,9 @@ def compare_garment(group: list[Case], binding, dressed: dict, runs: int) -> dic
             t.append(ms)
             ms, xs = timed_ms(lambda pv=pv: steps_ref.dress(pv))
             t_ref.append(ms)
-            ms, steps = timed_ms(lambda pv=pv: binding.dress(pv, **PAPER_STEPS))
-            t_steps.append(ms)
+            for _ in range(STEPS_SAMPLES_PER_ROUND):
+                ms, steps = timed_ms(lambda pv=pv: binding.dress(pv, **PAPER_STEPS))
+                t_steps.append(ms)
         row["paper_reference"] = {"bind_ms": bind_paper, "pose_ms": summary(t),
                                   "stages_ms": dict(paper.timings_ms),
                                   "quality": quality(x, binding, pv, bf, mask)}
