@@ -700,10 +700,10 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
             print(f"  mesh: {m['vertices']} vertices, {m['triangles']} triangles, "
                   f"{m['pieces']} piece{'s' if m['pieces'] != 1 else ''}, "
                   f"{'UVs' if m['uvs'] else 'no UVs'}, {closed}")
-            h = max(m["size"])
+            h = m["height_if"]
             print(f"  size {' x '.join(f'{x:.4g}' for x in m['size'])} (file units): "
-                  f"{h:.3g} m tall if in metres, {h * 0.01:.3g} m if in centimetres, "
-                  f"{h * 0.001:.3g} m if in millimetres")
+                  f"{h['m']:.3g} m tall if in metres, {h['cm']:.3g} m if in centimetres, "
+                  f"{h['mm']:.3g} m if in millimetres")
         a = info.get("animation")
         if a and "animations" in a:
             names = ", ".join(repr(s["name"]) for s in a["skinned_meshes"])

@@ -29,7 +29,7 @@ from .glb import GlbMesh, write_glb
 from .gltf_skin import SkinnedAnimation, gltf_has_skin
 from .mesh import MESH_SUFFIXES, MeshData, check_same_triangles, read_mesh, write_mesh
 from .pc2 import Pc2Writer, read_pc2
-from .usd import USD_SUFFIXES, UsdaWriter, read_usd_frames, usd_frames_per_second
+from .usd import USD_SUFFIXES, UsdaWriter, usd_frames
 
 __all__ = [
     "FRAME_FOLDER_SUFFIXES",
@@ -304,8 +304,9 @@ def _open_frames(p: Path, n_vertices: int | None, faces: np.ndarray | None,
     if suffix == ".pc2":
         return _from_array(p, read_pc2(p, mmap=True), n_vertices)
     if suffix in USD_SUFFIXES:
-        seq = _from_array(p, read_usd_frames(p, n_vertices), n_vertices)
-        seq.fps = usd_frames_per_second(p)
+        frames, fps = usd_frames(p, n_vertices)
+        seq = _from_array(p, frames, n_vertices)
+        seq.fps = fps
         return seq
     if suffix in (".glb", ".gltf") and gltf_has_skin(p):
         anim = SkinnedAnimation(p, n_vertices, animation)

@@ -28,8 +28,8 @@ import numpy as np
 from ..errors import InvalidMeshError, InvalidOptionError, MeshFormatError, MeshMismatchError
 from .atomic import FrameFileWriter, atomic_write
 
-__all__ = ["USD_SUFFIXES", "UsdaWriter", "read_usd_frames", "read_usd_mesh", "usd_frames_per_second",
-           "usd_identifier", "write_usda"]
+__all__ = ["USD_SUFFIXES", "UsdaWriter", "read_usd_frames", "read_usd_mesh", "usd_identifier",
+           "write_usda"]
 
 #: Suffixes read as USD layers (``.usda`` and ``.usd`` are also written).
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
@@ -235,17 +235,6 @@ def _pick_mesh(stage, p: Path, n_points: int | None = None):
     return max(meshes, key=lambda mk: mk[1])[0]
 
 
-def usd_frames_per_second(path: str | os.PathLike[str]) -> float | None:
-    """The layer's ``timeCodesPerSecond`` (None when it cannot be read)."""
-    try:
-        from pxr import Sdf
-
-        layer = Sdf.Layer.FindOrOpen(str(path))
-        return None if layer is None else float(layer.timeCodesPerSecond)
-    except Exception:  # noqa: BLE001 - the rate is a nicety; the frames say what is wrong
-        return None
-
-
 def read_usd_frames(path: str | os.PathLike[str], n_points: int | None = None) -> np.ndarray:
     """Every time sample of a USD mesh's points ``(f, n, 3)``, float64, in world space and
     the layer's own unit (one frame if the points are not animated). A mesh skinned with
@@ -260,6 +249,12 @@ def read_usd_frames(path: str | os.PathLike[str], n_points: int | None = None) -
         Without the ``usd-core`` package, for a file USD cannot open, without a mesh, or
         with a point count that changes over time.
     """
+    return usd_frames(path, n_points)[0]
+
+
+def usd_frames(path: str | os.PathLike[str],
+               n_points: int | None = None) -> tuple[np.ndarray, float]:
+    """:func:`read_usd_frames` and the layer's ``timeCodesPerSecond``, from one opening."""
     p = Path(path)
     stage = _open_stage(p, skinned=True)
     from pxr import Usd
@@ -272,7 +267,7 @@ def read_usd_frames(path: str | os.PathLike[str], n_points: int | None = None) -
     if len(counts) != 1 or frames[0].ndim != 2 or frames[0].shape[1] != 3:
         raise MeshFormatError(f"{p}: {mesh.GetPath()} points have shapes {sorted(counts)} "
                               "over its time samples (one (n, 3) shape expected)")
-    return np.stack(frames)
+    return np.stack(frames), float(stage.GetTimeCodesPerSecond())
 
 
 def read_usd_mesh(path: str | os.PathLike[str]):

@@ -139,8 +139,7 @@ class SequenceReport:
             self.front[name].append((frame, images[0]))
 
     def _strain_colors(self, maps: FitMaps) -> np.ndarray:
-        return mark_pinched(self.scales["strain"].colors(100 * (1 + maps.stretch)),
-                            maps.pinched)
+        return mark_pinched(self._strain_colors_of(maps.stretch), maps.pinched)
 
     def _gif_frame(self, frame: int, maps: FitMaps, body_vertices: np.ndarray,
                    body_faces: np.ndarray) -> None:
