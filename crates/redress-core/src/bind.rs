@@ -7,6 +7,7 @@ use crate::error::{Error, Result};
 use crate::mesh::{edge_lengths, unique_edges, validate, vertex_adjacency, TriMesh};
 use crate::position_adjust::{position_adjust, AdjustOptions, Springs};
 use crate::recover::{recover_layer_edges, recover_vertices_in};
+use crate::strain_relax::{Acceleration, CHEBYSHEV_RHO};
 use crate::surface::Surface;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -280,6 +281,12 @@ impl Binding {
             ..Default::default()
         };
         let mut state = self.state();
+        // The Chebyshev iterations here, not a dress's Anderson ones: converged further, the
+        // relaxation spreads the repair's pushes over more of the garment as modelled
+        // (male_casualsuit03: vertices moved p99 17.6 → 25.2 mm, largest 26.6 → 34.5 mm,
+        // for a bound stretch p99 0.0128 → 0.0120); dressing the rest pose still moves the
+        // garment settled so by under 0.01 mm.
+        state.relax = Some(self.relax_model(Acceleration::Chebyshev(CHEBYSHEV_RHO))?);
         let rest_body = self.body.mesh.positions.clone();
         let rest_layers: Vec<Vec<DVec3>> = self
             .layers

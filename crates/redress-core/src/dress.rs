@@ -14,7 +14,9 @@ use crate::recover::{
     recover_edge_list, recover_edges, recover_layer_edge_list, recover_layer_edges,
     recover_vertices_from, recover_wrong_side,
 };
-use crate::strain_relax::{Inertia, RelaxModel, RelaxReport};
+use crate::strain_relax::{
+    Acceleration, Inertia, RelaxModel, RelaxReport, ANDERSON_DEPTH, CHEBYSHEV_RHO,
+};
 use crate::stretch::{percentile, stretch};
 use crate::surface::{SignedHit, Surface};
 use crate::untangle::{anchor_normals, untangle};
@@ -181,6 +183,16 @@ pub struct DressState {
     pub relax: Option<RelaxModel>,
     /// The cusp-smoothing model, built on first use.
     pub cusp: Option<CuspModel>,
+}
+
+impl Binding {
+    /// The strain-relaxation system of this garment with the given acceleration.
+    pub fn relax_model(&self, acceleration: Acceleration) -> Result<RelaxModel> {
+        Ok(
+            RelaxModel::new(self.len(), &self.working, &self.bound)?
+                .with_acceleration(acceleration),
+        )
+    }
 }
 
 /// A warm start for sequences: the previous frame's result.
@@ -412,7 +424,13 @@ impl Binding {
         // through the inner 0.072% against 0.080%).
         let finish_rounds = if relaxed {
             if state.relax.is_none() {
-                state.relax = Some(RelaxModel::new(n, &self.working, &self.bound)?);
+                // Over layers the Chebyshev iterations (see `ANDERSON_DEPTH`).
+                let acceleration = if col.count() == 1 {
+                    Acceleration::Anderson(ANDERSON_DEPTH)
+                } else {
+                    Acceleration::Chebyshev(CHEBYSHEV_RHO)
+                };
+                state.relax = Some(self.relax_model(acceleration)?);
             }
             if let Some(model) = state.relax.as_ref() {
                 let inertia = Inertia {

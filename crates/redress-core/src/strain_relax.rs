@@ -10,7 +10,8 @@
 //! (the global step). The system matrix depends only on the garment and is built once.
 //! Its vertex terms make it well conditioned (condition number below ~10), so a few
 //! warm-started conjugate-gradient iterations solve the global step: cost linear in the
-//! garment's size; the iterations are Chebyshev-accelerated ([`CHEBYSHEV_RHO`]). A sparse
+//! garment's size; the iterations are Anderson-accelerated ([`ANDERSON_DEPTH`]; Chebyshev
+//! ([`CHEBYSHEV_RHO`]) for a garment over layers). A sparse
 //! Cholesky factorization (`faer`) was measured first: 1.9 ms
 //! per iteration on an 8.4k-vertex garment and 64 ms on 110k (plus 0.5 s to factor),
 //! against the CG figures in the bench notes; it also grew faster than linearly.
@@ -31,7 +32,7 @@
 //! 0.174 with them, 0.175 without, cusp share 1.54% both — and were dropped.)
 
 use crate::error::{Error, Result};
-use crate::pcg::{pcg, rows_mul, symmetric_pattern, Operator};
+use crate::pcg::{dot, pcg, rows_mul, symmetric_pattern, Operator};
 use crate::position_adjust::{Plane, Springs};
 use glam::{DMat3, DVec3};
 
@@ -60,7 +61,19 @@ pub struct RelaxModel {
     matrix: ScalarMatrix,
     bend: Option<Bend>,
     n: usize,
-    rho: f64,
+    acceleration: Acceleration,
+}
+
+/// How the relaxation's local–global iterations are accelerated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Acceleration {
+    /// Plain iterations.
+    None,
+    /// Chebyshev semi-iterative extrapolation assuming this spectral radius (see
+    /// [`CHEBYSHEV_RHO`]).
+    Chebyshev(f64),
+    /// Anderson acceleration over this many past iterates (see [`ANDERSON_DEPTH`]).
+    Anderson(usize),
 }
 
 /// The curvature limit: the uniform Laplacian `L x_i = x_i − mean of its neighbours` of
@@ -171,6 +184,23 @@ const CG_ITERATIONS: usize = 5;
 /// iterations 0.1586, 1, 1.32% | 0.1591, 4, 1.33% (ρ 0.9 over 20: 0.1610, 2, 1.39%; ρ 0.95
 /// over 40: 0.1565, 6, 1.30%; ρ 0.98 over 20: 0.1598, 9, 1.30%).
 pub const CHEBYSHEV_RHO: f64 = 0.95;
+
+/// Past iterates mixed by the Anderson acceleration of the iterations (Peng et al. 2018,
+/// "Anderson acceleration for geometry optimization and physics simulation"; type II,
+/// Walker & Ni 2011): each new iterate is the combination of the last global steps whose
+/// fixed-point residuals cancel best in least squares, kept only if it does not raise the
+/// energy (else the plain global step, which never does, and the history restarts).
+/// Measured on the 20 shared cases at 25 iterations (stretch p99 mean, cases ≤ 10%,
+/// crossing edges outside self-contact in all, cusp share mean, stretch max median):
+/// Chebyshev ρ 0.95 0.1566, 6, 0 (20 free), 0.82%, 0.346; Anderson 3 0.1501, 7, 2, 0.82%,
+/// 0.379; 5 0.1509, 7, 0, 0.81%, 0.379; 8 0.1522, 7, 0, 0.82%, 0.378 (Chebyshev needs 100
+/// iterations for 0.1504). The larger maxima are edges in self-contact zones, which the
+/// stretch cap cannot shorten. On the 32 held-out poses of `bench/heldout.py` Anderson 5:
+/// stretch p99 mean 0.2144 → 0.2110, max median 1.22 → 1.13, crossing edges 18 → 16.
+/// Over an inner layer the outer garment keeps the Chebyshev iterations: converged further
+/// within its fixed half-spaces it slides through the inner layer's folds (shared pairs
+/// × 5 poses: edges through the inner layer worst 0.140% → 0.202%).
+pub const ANDERSON_DEPTH: usize = 5;
 /// Plain iterations before the Chebyshev extrapolation starts (see [`CHEBYSHEV_RHO`]).
 pub const CHEBYSHEV_DELAY: usize = 5;
 
@@ -225,6 +255,8 @@ pub struct RelaxReport {
     pub cg_iterations: usize,
     /// Residual of the last global step relative to its right-hand side.
     pub cg_residual: f64,
+    /// Anderson iterates refused for raising the energy (each restarts the history).
+    pub restarts: usize,
 }
 
 impl RelaxModel {
@@ -324,17 +356,20 @@ impl RelaxModel {
             matrix,
             bend,
             n,
-            rho: CHEBYSHEV_RHO,
+            acceleration: Acceleration::Anderson(ANDERSON_DEPTH),
         })
     }
 
-    /// The model with the Chebyshev acceleration assuming spectral radius `rho` (0 = off,
-    /// plain iterations; the default is [`CHEBYSHEV_RHO`]).
-    pub fn with_acceleration(mut self, rho: f64) -> Self {
-        self.rho = if rho.is_finite() {
-            rho.clamp(0.0, 0.999)
-        } else {
-            0.0
+    /// The model with the given acceleration (the default is
+    /// `Acceleration::Anderson(ANDERSON_DEPTH)`); a Chebyshev radius is clamped to
+    /// [0, 0.999] (not finite: plain iterations), an Anderson depth of 0 is plain.
+    pub fn with_acceleration(mut self, acceleration: Acceleration) -> Self {
+        self.acceleration = match acceleration {
+            Acceleration::Chebyshev(rho) if rho.is_finite() && rho > 0.0 => {
+                Acceleration::Chebyshev(rho.min(0.999))
+            }
+            Acceleration::Anderson(m) if m > 0 => Acceleration::Anderson(m),
+            _ => Acceleration::None,
         };
         self
     }
@@ -373,7 +408,29 @@ impl RelaxModel {
         let free: Vec<bool> = (0..n)
             .map(|i| !pinned.get(i).copied().unwrap_or(false))
             .collect();
-        let (lo, hi) = band;
+        let terms = Terms {
+            vertex_planes,
+            middle_planes,
+            band,
+            anchor: anchor.map(|a| (a, inertia.share)),
+        };
+        match self.acceleration {
+            Acceleration::Anderson(m) => self.relax_anderson(x, &terms, &free, iterations, m),
+            Acceleration::Chebyshev(rho) => self.relax_chebyshev(x, &terms, &free, iterations, rho),
+            Acceleration::None => self.relax_chebyshev(x, &terms, &free, iterations, 0.0),
+        }
+    }
+
+    /// The iterations with Chebyshev extrapolation from the iterate two back (`rho` 0 =
+    /// plain iterations).
+    fn relax_chebyshev(
+        &self,
+        x: &mut [DVec3],
+        terms: &Terms<'_>,
+        free: &[bool],
+        iterations: usize,
+        rho: f64,
+    ) -> RelaxReport {
         let mut report = RelaxReport::default();
         // Iterates two back and one back, for the Chebyshev extrapolation.
         let mut previous = x.to_vec();
@@ -381,59 +438,12 @@ impl RelaxModel {
         let mut omega = 1.0;
         for k in 0..iterations {
             current.copy_from_slice(x);
-            let mut b = vec![DVec3::ZERO; n];
-            for (i, xi) in x.iter().enumerate() {
-                let p = vertex_planes.get(i).copied().flatten();
-                let y = match anchor {
-                    Some(a) => *xi + (a[i] - *xi) * inertia.share,
-                    None => *xi,
-                };
-                b[i] += into_half_space(y, p) * self.vertex_weight;
-            }
-            for (k, (e, (&l0, &w))) in self
-                .edges
-                .iter()
-                .zip(self.rest.iter().zip(&self.weight))
-                .enumerate()
-            {
-                let (i, j) = (e[0] as usize, e[1] as usize);
-                let target = into_band(x[i] - x[j], l0, lo, hi);
-                b[i] += target * w;
-                b[j] -= target * w;
-                let mid = 0.5 * (x[i] + x[j]);
-                let q = into_half_space(mid, middle_planes.get(k).copied().flatten());
-                let m = q * (0.5 * self.middle_weight);
-                b[i] += m;
-                b[j] += m;
-            }
-            if let Some(bd) = &self.bend {
-                let slack = BEND_SLACK;
-                for i in 0..n {
-                    let nb = &bd.nbrs[bd.offsets[i] as usize..bd.offsets[i + 1] as usize];
-                    if nb.is_empty() {
-                        continue;
-                    }
-                    let d = nb.len() as f64;
-                    let m = nb.iter().map(|&j| x[j as usize]).sum::<DVec3>() / d;
-                    let lx = x[i] - m;
-                    let cap = bd.rest[i] * slack;
-                    let l = lx.length();
-                    let c = if l > cap && l > 0.0 {
-                        lx * (cap / l)
-                    } else {
-                        lx
-                    };
-                    b[i] += c * bd.weight;
-                    for &j in nb {
-                        b[j as usize] -= c * (bd.weight / d);
-                    }
-                }
-            }
+            let (b, _) = self.local(x, terms);
             // tol 0: always CG_ITERATIONS (see there).
-            let cg = pcg(&self.matrix, &b, x, &free, CG_ITERATIONS, 0.0);
-            omega = chebyshev_weight(k, omega, self.rho);
+            let cg = pcg(&self.matrix, &b, x, free, CG_ITERATIONS, 0.0);
+            omega = chebyshev_weight(k, omega, rho);
             if omega != 1.0 {
-                for ((xi, p), &f) in x.iter_mut().zip(&previous).zip(&free) {
+                for ((xi, p), &f) in x.iter_mut().zip(&previous).zip(free) {
                     if f {
                         *xi = *p + (*xi - *p) * omega;
                     }
@@ -446,6 +456,241 @@ impl RelaxModel {
         }
         report
     }
+
+    /// The iterations with Anderson acceleration over `depth` past iterates (see
+    /// [`ANDERSON_DEPTH`]). The plain global step never raises the energy (its conjugate
+    /// gradients start at the iterate and only lower the quadratic whose minimum it
+    /// seeks), so falling back on it keeps the energy going down.
+    fn relax_anderson(
+        &self,
+        x: &mut [DVec3],
+        terms: &Terms<'_>,
+        free: &[bool],
+        iterations: usize,
+        depth: usize,
+    ) -> RelaxReport {
+        let n = self.n;
+        let mut report = RelaxReport::default();
+        let (mut b, mut energy) = self.local(x, terms);
+        let mut history = AndersonHistory::new(n, depth);
+        let mut g = vec![DVec3::ZERO; n];
+        let mut f = vec![DVec3::ZERO; n];
+        for _ in 0..iterations {
+            g.copy_from_slice(x);
+            // tol 0: always CG_ITERATIONS (see there).
+            let cg = pcg(&self.matrix, &b, &mut g, free, CG_ITERATIONS, 0.0);
+            report.iterations += 1;
+            report.cg_iterations += cg.iterations;
+            report.cg_residual = cg.relative_residual;
+            for ((fi, gi), xi) in f.iter_mut().zip(&g).zip(x.iter()) {
+                *fi = *gi - *xi;
+            }
+            history.push(&g, &f);
+            let mixed = history.mix(&g, &f, x);
+            let (nb, ne) = self.local(x, terms);
+            if mixed && ne > energy {
+                x.copy_from_slice(&g);
+                history.restart();
+                report.restarts += 1;
+                (b, energy) = self.local(x, terms);
+            } else {
+                (b, energy) = (nb, ne);
+            }
+        }
+        report
+    }
+
+    /// The local step at `x`: every constraint projected on its own, gathered into the
+    /// right-hand side of the global step `(n, 3)`, and the energy (the weighted squared
+    /// distances to those projections).
+    fn local(&self, x: &[DVec3], terms: &Terms<'_>) -> (Vec<DVec3>, f64) {
+        let n = self.n;
+        let (lo, hi) = terms.band;
+        let mut energy = 0.0;
+        let mut b = vec![DVec3::ZERO; n];
+        for (i, xi) in x.iter().enumerate() {
+            let p = terms.vertex_planes.get(i).copied().flatten();
+            let y = match terms.anchor {
+                Some((a, share)) => *xi + (a[i] - *xi) * share,
+                None => *xi,
+            };
+            let t = into_half_space(y, p);
+            energy += self.vertex_weight * (*xi - t).length_squared();
+            b[i] += t * self.vertex_weight;
+        }
+        for (k, (e, (&l0, &w))) in self
+            .edges
+            .iter()
+            .zip(self.rest.iter().zip(&self.weight))
+            .enumerate()
+        {
+            let (i, j) = (e[0] as usize, e[1] as usize);
+            let d = x[i] - x[j];
+            let target = into_band(d, l0, lo, hi);
+            energy += w * (d - target).length_squared();
+            b[i] += target * w;
+            b[j] -= target * w;
+            let mid = 0.5 * (x[i] + x[j]);
+            let q = into_half_space(mid, terms.middle_planes.get(k).copied().flatten());
+            energy += self.middle_weight * (mid - q).length_squared();
+            let m = q * (0.5 * self.middle_weight);
+            b[i] += m;
+            b[j] += m;
+        }
+        if let Some(bd) = &self.bend {
+            let slack = BEND_SLACK;
+            for i in 0..n {
+                let nb = &bd.nbrs[bd.offsets[i] as usize..bd.offsets[i + 1] as usize];
+                if nb.is_empty() {
+                    continue;
+                }
+                let d = nb.len() as f64;
+                let m = nb.iter().map(|&j| x[j as usize]).sum::<DVec3>() / d;
+                let lx = x[i] - m;
+                let cap = bd.rest[i] * slack;
+                let l = lx.length();
+                let c = if l > cap && l > 0.0 {
+                    lx * (cap / l)
+                } else {
+                    lx
+                };
+                energy += bd.weight * (lx - c).length_squared();
+                b[i] += c * bd.weight;
+                for &j in nb {
+                    b[j as usize] -= c * (bd.weight / d);
+                }
+            }
+        }
+        (b, energy)
+    }
+}
+
+/// What the local step projects onto: the half-spaces, the length band, the inertia.
+struct Terms<'a> {
+    vertex_planes: &'a [Option<Plane>],
+    middle_planes: &'a [Option<Plane>],
+    band: (f64, f64),
+    anchor: Option<(&'a [DVec3], f64)>,
+}
+
+/// The last global steps and their fixed-point residuals, as differences of consecutive
+/// ones (a ring of `depth` slots), with the Gram matrix of the residual differences.
+struct AndersonHistory {
+    depth: usize,
+    dg: Vec<Vec<DVec3>>,
+    df: Vec<Vec<DVec3>>,
+    gram: Vec<f64>,
+    /// Slots filled, and the next slot to write.
+    len: usize,
+    next: usize,
+    last: Option<(Vec<DVec3>, Vec<DVec3>)>,
+}
+
+impl AndersonHistory {
+    fn new(n: usize, depth: usize) -> Self {
+        Self {
+            depth,
+            dg: vec![vec![DVec3::ZERO; n]; depth],
+            df: vec![vec![DVec3::ZERO; n]; depth],
+            gram: vec![0.0; depth * depth],
+            len: 0,
+            next: 0,
+            last: None,
+        }
+    }
+
+    /// Forget every past iterate.
+    fn restart(&mut self) {
+        self.len = 0;
+        self.next = 0;
+        self.last = None;
+    }
+
+    /// Record the global step `g` and its residual `f` (differences with the last ones).
+    fn push(&mut self, g: &[DVec3], f: &[DVec3]) {
+        let Some((gl, fl)) = self.last.as_mut() else {
+            self.last = Some((g.to_vec(), f.to_vec()));
+            return;
+        };
+        let s = self.next;
+        for ((d, a), c) in self.dg[s].iter_mut().zip(g).zip(gl.iter()) {
+            *d = *a - *c;
+        }
+        for ((d, a), c) in self.df[s].iter_mut().zip(f).zip(fl.iter()) {
+            *d = *a - *c;
+        }
+        gl.copy_from_slice(g);
+        fl.copy_from_slice(f);
+        self.len = (self.len + 1).min(self.depth);
+        self.next = (s + 1) % self.depth;
+        for q in 0..self.len {
+            let v = dot(&self.df[s], &self.df[q]);
+            self.gram[s * self.depth + q] = v;
+            self.gram[q * self.depth + s] = v;
+        }
+    }
+
+    /// Write into `x` the combination `g − Σ θ_p Δg_p` with `θ` the least-squares
+    /// coefficients of `f ≈ Σ θ_p Δf_p`; `g` itself when there is no history or the
+    /// system is singular. Returns whether a combination was taken.
+    fn mix(&self, g: &[DVec3], f: &[DVec3], x: &mut [DVec3]) -> bool {
+        x.copy_from_slice(g);
+        let k = self.len;
+        if k == 0 {
+            return false;
+        }
+        let m = self.depth;
+        let mut a: Vec<f64> = (0..k * k).map(|t| self.gram[(t / k) * m + t % k]).collect();
+        let mut r: Vec<f64> = (0..k).map(|p| dot(&self.df[p], f)).collect();
+        // A relative ridge keeps nearly parallel residual differences solvable.
+        let scale = (0..k).map(|p| a[p * k + p]).fold(0.0, f64::max);
+        if !(scale > 0.0 && scale.is_finite()) {
+            return false;
+        }
+        for p in 0..k {
+            a[p * k + p] += 1e-10 * scale;
+        }
+        let Some(theta) = solve_dense(&mut a, &mut r, k) else {
+            return false;
+        };
+        for (t, d) in theta.iter().zip(&self.dg) {
+            for (xi, di) in x.iter_mut().zip(d) {
+                *xi -= *di * *t;
+            }
+        }
+        true
+    }
+}
+
+/// `θ` `(k,)` with `a θ = r` for the small dense `a` `(k, k)`, row-major (Gaussian
+/// elimination with partial pivoting; `a` and `r` are overwritten); `None` when singular.
+fn solve_dense(a: &mut [f64], r: &mut [f64], k: usize) -> Option<Vec<f64>> {
+    for c in 0..k {
+        let p = (c..k).max_by(|&i, &j| a[i * k + c].abs().total_cmp(&a[j * k + c].abs()))?;
+        let pivot = a[p * k + c].abs();
+        if pivot == 0.0 || pivot.is_nan() {
+            return None;
+        }
+        if p != c {
+            for j in 0..k {
+                a.swap(p * k + j, c * k + j);
+            }
+            r.swap(p, c);
+        }
+        for i in c + 1..k {
+            let f = a[i * k + c] / a[c * k + c];
+            for j in c..k {
+                a[i * k + j] -= f * a[c * k + j];
+            }
+            r[i] -= f * r[c];
+        }
+    }
+    let mut t = vec![0.0; k];
+    for c in (0..k).rev() {
+        let s: f64 = (c + 1..k).map(|j| a[c * k + j] * t[j]).sum();
+        t[c] = (r[c] - s) / a[c * k + c];
+    }
+    t.iter().all(|v| v.is_finite()).then_some(t)
 }
 
 /// `p` projected into the half-space `(y − point) · normal ≥ offset` (unchanged if none).
@@ -513,14 +758,14 @@ mod tests {
     #[test]
     fn acceleration_reaches_the_spread_stretch_sooner() {
         // The forced stretch of `relaxation_spreads_a_forced_stretch`: after 20 iterations
-        // the accelerated relaxation is much closer than the plain one to where 2000 plain
-        // iterations end, and it ends there too.
-        let run = |rho: f64, iterations: usize| {
+        // each accelerated relaxation is much closer than the plain one to where 2000 plain
+        // iterations end (Anderson closer still than Chebyshev), and each ends there too.
+        let run = |acceleration: Acceleration, iterations: usize| {
             let (mut x, springs, pinned) = forced_strip();
             let model = RelaxModel::new(x.len(), &springs, &[])
                 .unwrap()
-                .with_acceleration(rho);
-            model.relax(
+                .with_acceleration(acceleration);
+            let report = model.relax(
                 &mut x,
                 &[],
                 &[],
@@ -529,18 +774,68 @@ mod tests {
                 iterations,
                 Inertia::NONE,
             );
+            assert_eq!(report.iterations, iterations);
             x
         };
-        let reference = run(0.0, 2000);
+        let reference = run(Acceleration::None, 2000);
         let error = |x: Vec<DVec3>| {
             x.iter()
                 .zip(&reference)
                 .map(|(a, b)| (*a - *b).length())
                 .fold(0.0, f64::max)
         };
-        let (plain, fast) = (error(run(0.0, 20)), error(run(CHEBYSHEV_RHO, 20)));
-        assert!(fast < 0.5 * plain, "accelerated {fast} vs plain {plain}");
-        assert!(error(run(CHEBYSHEV_RHO, 2000)) < 1e-6);
+        let chebyshev = Acceleration::Chebyshev(CHEBYSHEV_RHO);
+        let anderson = Acceleration::Anderson(ANDERSON_DEPTH);
+        let plain = error(run(Acceleration::None, 20));
+        let (cheb, and) = (error(run(chebyshev, 20)), error(run(anderson, 20)));
+        assert!(cheb < 0.5 * plain, "Chebyshev {cheb} vs plain {plain}");
+        assert!(and < 0.5 * cheb, "Anderson {and} vs Chebyshev {cheb}");
+        assert!(error(run(chebyshev, 2000)) < 1e-6);
+        assert!(error(run(anderson, 2000)) < 1e-6);
+    }
+
+    #[test]
+    fn anderson_never_raises_the_energy() {
+        // Energy after each count of iterations, from the same start, on the forced strip
+        // with the band tight and a half-space cutting through it: never above the one
+        // before (the safeguard), and the plain iterations' energy at 40 no lower.
+        let (x0, springs, pinned) = forced_strip();
+        let plane = Plane {
+            point: DVec3::new(0.0, 0.0, 0.0),
+            normal: DVec3::new(0.0, 1.0, 1.0).normalize(),
+            offset: 0.1,
+        };
+        let planes = vec![Some(plane); x0.len()];
+        let energy = |acceleration: Acceleration, iterations: usize| {
+            let model = RelaxModel::new(x0.len(), &springs, &[])
+                .unwrap()
+                .with_acceleration(acceleration);
+            let mut x = x0.clone();
+            model.relax(
+                &mut x,
+                &planes,
+                &[],
+                &pinned,
+                (0.9, 1.01),
+                iterations,
+                Inertia::NONE,
+            );
+            let terms = Terms {
+                vertex_planes: &planes,
+                middle_planes: &[],
+                band: (0.9, 1.01),
+                anchor: None,
+            };
+            model.local(&x, &terms).1
+        };
+        let anderson = Acceleration::Anderson(ANDERSON_DEPTH);
+        let mut last = energy(anderson, 0);
+        for k in 1..=40 {
+            let e = energy(anderson, k);
+            assert!(e <= last * (1.0 + 1e-12), "iteration {k}: {e} > {last}");
+            last = e;
+        }
+        assert!(last <= energy(Acceleration::None, 40));
     }
 
     #[test]

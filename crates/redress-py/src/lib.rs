@@ -335,6 +335,7 @@ fn report_dict<'py>(py: Python<'py>, out: &core::DressOutput) -> PyResult<Bound<
     d.set_item("relax_iterations", r.relax.iterations)?;
     d.set_item("relax_cg_iterations", r.relax.cg_iterations)?;
     d.set_item("relax_cg_residual", r.relax.cg_residual)?;
+    d.set_item("relax_restarts", r.relax.restarts)?;
     d.set_item("cusp_moves", r.cusp_moves)?;
     Ok(d)
 }
