@@ -190,17 +190,26 @@ pub const CHEBYSHEV_RHO: f64 = 0.95;
 /// Walker & Ni 2011): each new iterate is the combination of the last global steps whose
 /// fixed-point residuals cancel best in least squares, kept only if it does not raise the
 /// energy (else the plain global step, which never does, and the history restarts).
-/// Measured on the 20 shared cases at 25 iterations (stretch p99 mean, cases ≤ 10%,
-/// crossing edges outside self-contact in all, cusp share mean, stretch max median):
-/// Chebyshev ρ 0.95 0.1566, 6, 0 (20 free), 0.82%, 0.346; Anderson 3 0.1501, 7, 2, 0.82%,
-/// 0.379; 5 0.1509, 7, 0, 0.81%, 0.379; 8 0.1522, 7, 0, 0.82%, 0.378 (Chebyshev needs 100
-/// iterations for 0.1504). The larger maxima are edges in self-contact zones, which the
-/// stretch cap cannot shorten. On the 32 held-out poses of `bench/heldout.py` Anderson 5:
-/// stretch p99 mean 0.2144 → 0.2110, max median 1.22 → 1.13, crossing edges 18 → 16.
+/// Measured on the 20 shared cases at 25 iterations (`bench/figures.py`: stretch p99
+/// mean, cases ≤ 10%, crossing edges outside self-contact in all, cusp share mean, stretch
+/// max median): Chebyshev ρ 0.95 0.1566, 6, 0, 0.82%, 0.346 (it needs 100 iterations for
+/// 0.1504); Anderson 5 with [`ANDERSON_CG_ITERATIONS`] 0.1524, 7, 0, 0.82%, 0.357. Depths
+/// compared with five CG steps and an Anderson rest fit: 3 0.1501 with 2 crossing edges,
+/// 5 0.1509 with none, 8 0.1522 with none. The larger maxima are edges in self-contact
+/// zones, which the stretch cap cannot shorten. On the 32 held-out poses of
+/// `bench/heldout.py`: stretch p99 mean 0.2144 → 0.2129, max median 1.22 → 1.08.
 /// Over an inner layer the outer garment keeps the Chebyshev iterations: converged further
 /// within its fixed half-spaces it slides through the inner layer's folds (shared pairs
 /// × 5 poses: edges through the inner layer worst 0.140% → 0.202%).
 pub const ANDERSON_DEPTH: usize = 5;
+
+/// Conjugate-gradient iterations per global step under Anderson acceleration (see
+/// [`CG_ITERATIONS`] for why a fixed count). The mixing makes up for the less exact
+/// steps: on the 20 shared cases 3, 4, 5 and 8 give stretch p99 mean 0.1524, 0.1520,
+/// 0.1521, 0.1520, crossing edges 0 in all, cusp share mean 0.81–0.82%; on the 32
+/// held-out poses 3 and 5 give 0.2129 and 0.2126. Three take the relaxation stage of
+/// female_sportsuit01 × run01 from 27.0 to 22.2 ms (best of 15, one thread, interleaved).
+pub const ANDERSON_CG_ITERATIONS: usize = 3;
 /// Plain iterations before the Chebyshev extrapolation starts (see [`CHEBYSHEV_RHO`]).
 pub const CHEBYSHEV_DELAY: usize = 5;
 
@@ -477,8 +486,8 @@ impl RelaxModel {
         let mut f = vec![DVec3::ZERO; n];
         for _ in 0..iterations {
             g.copy_from_slice(x);
-            // tol 0: always CG_ITERATIONS (see there).
-            let cg = pcg(&self.matrix, &b, &mut g, free, CG_ITERATIONS, 0.0);
+            // tol 0: always this many (see CG_ITERATIONS).
+            let cg = pcg(&self.matrix, &b, &mut g, free, ANDERSON_CG_ITERATIONS, 0.0);
             report.iterations += 1;
             report.cg_iterations += cg.iterations;
             report.cg_residual = cg.relative_residual;
