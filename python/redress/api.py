@@ -289,7 +289,7 @@ class SequencePlan:
                              binding_options.get("relax_iterations", DRESS_RELAX_ITERATIONS))
             relax = min(15, int(full))
         later["relax_iterations"] = relax
-        later["inertia"] = float(seq.get("sequence_inertia", 0.08))
+        later["inertia"] = float(seq.get("sequence_inertia", SEQUENCE_INERTIA))
         #: Options of the first frame.
         self.first = first
         #: Options of every later frame.
@@ -326,6 +326,21 @@ _SEQUENCE_COUNTS = frozenset({
     "sequence_rounds", "sequence_adjust_passes", "sequence_drape_steps",
     "sequence_relax_iterations",
 })
+
+#: Default ``sequence_inertia``: the pull of each warm frame's relaxation toward its warm
+#: start. The relaxation's Anderson acceleration converges further toward that pull than
+#: the Chebyshev iterations it replaced, for which 0.08 was chosen; measured with it
+#: (``bench/sequence.py`` on the 8 shared sequences: worst-frame temporal p99, mean over
+#: the sequences of the worst frame's stretch p99, frame × figure misses; then the 24
+#: held-out transitions of ``bench/heldout.py``: mean of the per-sequence worst temporal
+#: p99, the largest, mean last-frame stretch p99): 0.08 (Chebyshev) 3.77 mm, 0.1454, 103 |
+#: 8.32, 14.17 mm, 0.2021; 0.08 (Anderson) 3.68 mm, 0.1470 | 8.18, 15.83 mm, 0.2114; 0.06
+#: 3.77 mm, 0.1416, 90 | 8.65, 14.93 mm, 0.2106; 0.04 3.84 mm, 0.1377, 77 | 8.58, 13.79 mm,
+#: 0.1968; 0.03 3.93 mm, 0.1366, 78 | 8.57, 14.15 mm, 0.1983; 0.02 4.00 mm, 0.1345, 68 |
+#: 8.97, 18.48 mm, 0.1899. (The held-out figures move by chance between neighbouring
+#: values: a fold that flips.) The outer layer of a layered sequence, relaxed by the
+#: Chebyshev iterations, keeps 0.08 (:mod:`redress.layers`).
+SEQUENCE_INERTIA = 0.04
 
 _SEQUENCE_KEYS = frozenset({
     "sequence_rounds", "sequence_adjust_passes", "sequence_drape_steps",
@@ -592,8 +607,10 @@ class Binding:
         worst frame's temporal p99 fell 14.9 → 10.4 mm and the last frame's stretch p99
         was lower in 12 of 12 cases, on the shared sequences the worst-frame stretch p99
         in 7 of 8 for 0.05–0.6 mm more temporal p99), and the relaxation of each later frame is pulled
-        toward that warm start (``sequence_inertia``, in [0, 1], default 0.08; 0 = off).
-        All measured in ``bench/SEQUENCE.md`` on the 8 shared sequences: without inertia
+        toward that warm start (``sequence_inertia``, in [0, 1], default
+        :data:`SEQUENCE_INERTIA` = 0.04; 0 = off). All measured in ``bench/SEQUENCE.md`` on
+        the 8 shared sequences (with the Chebyshev-accelerated relaxation and inertia 0.08
+        before :data:`SEQUENCE_INERTIA` says what changed): without inertia
         the garment slipped up to 8 mm over a shoulder in one frame (worst frame of the
         temporal measure 5.85 mm on male_casualsuit03 × run01); inertia 0.08 with 15
         (accelerated) relaxation iterations keeps every sequence under 4.5 mm with warm

@@ -911,7 +911,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="layers: keep inner layers as modelled at rest")
     g = p.add_argument_group("warm frames (after the first; see Binding.dress_sequence)")
     g.add_argument("--sequence-inertia", type=float, metavar="X",
-                   help="pull of the relaxation toward the warm start, in [0, 1] (default 0.08; "
+                   help="pull of the relaxation toward the warm start, in [0, 1] (default 0.04; "
                    "0 with --sequence-relax-iterations 25 gives stretch closer to a cold dress "
                    "for more slip on hard motions)")
     g.add_argument("--sequence-relax-iterations", type=int, metavar="N",

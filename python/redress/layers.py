@@ -109,6 +109,11 @@ def _yielded(garment: MeshData, outer: list[tuple[MeshData, np.ndarray]], body: 
 #: (see :meth:`LayeredBinding.dress_sequence`).
 INNER_SEQUENCE_RELAX_ITERATIONS = 15
 
+#: ``sequence_inertia`` of the outermost of several layers in the warm frames of a sequence
+#: (a single garment's default is :data:`redress.api.SEQUENCE_INERTIA`; the outer layer's
+#: relaxation keeps the Chebyshev iterations, with which this was measured).
+OUTER_SEQUENCE_INERTIA = 0.08
+
 
 class LayeredBinding:
     """Garments bound inner → outer to one rest body. Make one with :func:`bind_layers`."""
@@ -221,6 +226,10 @@ class LayeredBinding:
                 plan.later["relax_iterations"] = INNER_SEQUENCE_RELAX_ITERATIONS
             if "sequence_inertia" not in options:
                 plan.later["inertia"] = 0.0
+        if "sequence_inertia" not in options and len(plans) > 1:
+            # The outer layer relaxes by the Chebyshev iterations, for which 0.08 was
+            # measured (see `redress.api.SEQUENCE_INERTIA`).
+            plans[-1].later["inertia"] = OUTER_SEQUENCE_INERTIA
         prev: list[DressResult] | None = None
         for f, frame in enumerate(frames):
             body = self._posed(frame)

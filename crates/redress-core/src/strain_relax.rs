@@ -72,12 +72,10 @@ pub enum Acceleration {
     /// Chebyshev semi-iterative extrapolation assuming this spectral radius (see
     /// [`CHEBYSHEV_RHO`]).
     Chebyshev(f64),
-    /// Anderson acceleration over this many past iterates (see [`ANDERSON_DEPTH`]); a
-    /// relaxation with an inertia pull ([`Inertia`]) takes the Chebyshev iterations
-    /// instead. Converged further toward where the last frame of a sequence put the
-    /// garment, the warm frames kept more stretch: on the 24 held-out transitions of
-    /// `bench/heldout.py` the last frame's stretch p99 mean went 0.2021 → 0.2114 (the
-    /// per-sequence worst temporal p99 8.32 → 8.18 mm mean).
+    /// Anderson acceleration over this many past iterates (see [`ANDERSON_DEPTH`]). Under
+    /// an inertia pull ([`Inertia`]) it converges further toward the anchor than the
+    /// Chebyshev iterations do, so a sequence's warm frames take half the pull (see
+    /// `redress.Binding.dress_sequence`).
     Anderson(usize),
 }
 
@@ -428,14 +426,7 @@ impl RelaxModel {
             band,
             anchor: anchor.map(|a| (a, inertia.share)),
         };
-        // Under an inertia pull the Chebyshev iterations (see `Acceleration::Anderson`).
-        let acceleration = match self.acceleration {
-            Acceleration::Anderson(_) if terms.anchor.is_some() => {
-                Acceleration::Chebyshev(CHEBYSHEV_RHO)
-            }
-            a => a,
-        };
-        match acceleration {
+        match self.acceleration {
             Acceleration::Anderson(m) => self.relax_anderson(x, &terms, &free, iterations, m),
             Acceleration::Chebyshev(rho) => self.relax_chebyshev(x, &terms, &free, iterations, rho),
             Acceleration::None => self.relax_chebyshev(x, &terms, &free, iterations, 0.0),
@@ -914,30 +905,6 @@ mod tests {
         for (a, b) in y.iter().zip(&x0) {
             assert!((*a - *b).length() < 1e-9, "{a} vs {b}");
         }
-    }
-
-    #[test]
-    fn an_inertia_pull_takes_the_chebyshev_iterations() {
-        // The forced strip pulled toward a lifted copy of itself: an Anderson model gives
-        // exactly what a Chebyshev one does, and without the pull something else.
-        let (x0, springs, pinned) = forced_strip();
-        let anchor: Vec<DVec3> = x0.iter().map(|p| *p + DVec3::new(0.0, 0.0, 0.1)).collect();
-        let run = |acceleration: Acceleration, share: f64| {
-            let model = RelaxModel::new(x0.len(), &springs, &[])
-                .unwrap()
-                .with_acceleration(acceleration);
-            let mut x = x0.clone();
-            let pull = Inertia {
-                anchor: &anchor,
-                share,
-            };
-            model.relax(&mut x, &[], &[], &pinned, (0.7, 1.01), 30, pull);
-            x
-        };
-        let anderson = Acceleration::Anderson(ANDERSON_DEPTH);
-        let chebyshev = Acceleration::Chebyshev(CHEBYSHEV_RHO);
-        assert_eq!(run(anderson, 0.1), run(chebyshev, 0.1));
-        assert_ne!(run(anderson, 0.0), run(chebyshev, 0.0));
     }
 
     #[test]
