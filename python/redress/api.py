@@ -608,9 +608,9 @@ class Binding:
         was lower in 12 of 12 cases, on the shared sequences the worst-frame stretch p99
         in 7 of 8 for 0.05–0.6 mm more temporal p99), and the relaxation of each later frame is pulled
         toward that warm start (``sequence_inertia``, in [0, 1], default
-        :data:`SEQUENCE_INERTIA` = 0.04; 0 = off). All measured in ``bench/SEQUENCE.md`` on
-        the 8 shared sequences (with the Chebyshev-accelerated relaxation and inertia 0.08
-        before :data:`SEQUENCE_INERTIA` says what changed): without inertia
+        :data:`SEQUENCE_INERTIA` = 0.04; 0 = off). Measured in ``bench/SEQUENCE.md`` on
+        the 8 shared sequences, with the Chebyshev-accelerated relaxation of then (what
+        its Anderson acceleration changed is under :data:`SEQUENCE_INERTIA`): without inertia
         the garment slipped up to 8 mm over a shoulder in one frame (worst frame of the
         temporal measure 5.85 mm on male_casualsuit03 × run01); inertia 0.08 with 15
         (accelerated) relaxation iterations keeps every sequence under 4.5 mm with warm
