@@ -500,7 +500,8 @@ impl RelaxModel {
             history.push(&g, &f);
             let mixed = history.mix(&g, &f, x);
             let (nb, ne) = self.local(x, terms);
-            if mixed && ne > energy {
+            // (A mix that overflowed has a NaN energy: refused too.)
+            if mixed && (ne.is_nan() || ne > energy) {
                 x.copy_from_slice(&g);
                 history.restart();
                 report.restarts += 1;
