@@ -11,7 +11,7 @@
 //! Its vertex terms make it well conditioned (condition number below ~10), so a few
 //! warm-started conjugate-gradient iterations solve the global step: cost linear in the
 //! garment's size; the iterations are Anderson-accelerated ([`ANDERSON_DEPTH`]; Chebyshev
-//! ([`CHEBYSHEV_RHO`]) for a garment over layers). A sparse
+//! ([`CHEBYSHEV_RHO`]) for a garment over layers and for the rest fit). A sparse
 //! Cholesky factorization (`faer`) was measured first: 1.9 ms
 //! per iteration on an 8.4k-vertex garment and 64 ms on 110k (plus 0.5 s to factor),
 //! against the CG figures in the bench notes; it also grew faster than linearly.
@@ -213,6 +213,7 @@ pub const ANDERSON_DEPTH: usize = 5;
 /// held-out poses 3 and 5 give 0.2129 and 0.2126. Three take the relaxation stage of
 /// female_sportsuit01 × run01 from 27.0 to 22.2 ms (best of 15, one thread, interleaved).
 pub const ANDERSON_CG_ITERATIONS: usize = 3;
+
 /// Plain iterations before the Chebyshev extrapolation starts (see [`CHEBYSHEV_RHO`]).
 pub const CHEBYSHEV_DELAY: usize = 5;
 
