@@ -251,6 +251,25 @@ def test_shared_combinations_layer_figures(body: str, inner: str, outer: str) ->
     assert share <= 0.004
 
 
+def test_issue_layers_the_outer_layer_is_not_carried_across_a_folded_inner_leg() -> None:
+    """At fight02's bent knee the inner trouser leg folds on itself; the closing layer edge
+    sweeps used to carry outer vertices across it, push after push, 10-24 cm from their
+    neighbours: 7 outer edges through the body outside self-contact, stretched up to 5.9x."""
+    from redress.quality import figures_for_vertices
+
+    base = SHARED / "makehuman" / "female"
+    if not base.exists():
+        pytest.skip("shared assets absent (set REDRESS_SHARED_ASSETS)")
+    layers = bind_layers([base / "garments" / "female_sportsuit01.obj",
+                          base / "garments" / "female_casualsuit01.obj"], base / "body" / "rest.obj")
+    bv, bf = (lambda m: (m.vertices, m.faces))(redress.read_mesh(base / "poses" / "fight02.obj"))
+    mask = np.load(base / "poses" / "fight02_selfcontact.npy")
+    outer = layers.dress(bv)[1]
+    q = figures_for_vertices(outer.vertices, outer.binding, bv, bf, mask, pinched=outer.pinched)
+    assert q["crossing_edges"] <= 2
+    assert q["stretch_max"] < 4.0
+
+
 def test_split_pieces_writes_the_mesh_order() -> None:
     base = SHARED / "makehuman" / "female"
     if not base.exists():

@@ -907,12 +907,7 @@ impl Rounds<'_> {
             suspects = left;
             if col.count() > 1 {
                 // Likewise for the edges still crossing a layer below.
-                report.recovered_edges +=
-                    sweep_crossing_edges(x, &springs.edges, true, LAYER_EDGE_SWEEPS, |x, list| {
-                        let all = cache.at(&col, x, hints, list);
-                        recover_layer_edge_list(col, x, list, all, pinned, opt.clearance)
-                    })
-                    .0;
+                report.recovered_edges += self.sweep_layer_edges(x, hints, pinned, cache);
             }
         }
         let before = x.to_vec();
@@ -1057,6 +1052,41 @@ impl Rounds<'_> {
         }
     }
 
+    /// Over layers: [`LAYER_EDGE_SWEEPS`] sweeps of pushes for the edges crossing a layer
+    /// beneath, then every vertex they carried farther than the collider's reach (the
+    /// distance within which a layer's side is trusted, [`crate::collider::LAYER_REACH`])
+    /// goes back to where the sweeps found it. Such a vertex was not taken out of the layer
+    /// beneath but carried across it, push after push, where the layer folds on itself (at
+    /// a bent knee: the thigh's and the calf's sheets of an inner trouser leg): it ends
+    /// 10–24 cm from its neighbours, its edges chords through the body. Measured on the
+    /// shared layered pairs × 5 poses (`bench/layer_figures.py`): outer edges through the
+    /// inner layer outside self-contact mean 0.062% → 0.056%, worst 0.140% → 0.109%, poses
+    /// ≤ 0.1% 8 → 9 of 10 (female × fight02 0.124% → 0.078%), outer stretch p99 mean
+    /// 0.304 → 0.288, max median 4.54 → 3.79; on 32 held-out mixed poses 0.088% → 0.072%,
+    /// 23 → 24 ≤ 0.1%, outer edges through the body outside self-contact 71 → 52 in all.
+    /// Returns the pushes made.
+    fn sweep_layer_edges(
+        &self,
+        x: &mut [DVec3],
+        hints: &mut [u32],
+        pinned: &[bool],
+        cache: &mut HitCache,
+    ) -> usize {
+        let (col, opt, springs) = (self.col, self.opt, &self.binding.working);
+        let start = x.to_vec();
+        let pushes = sweep_crossing_edges(x, &springs.edges, true, LAYER_EDGE_SWEEPS, |x, list| {
+            let all = cache.at(&col, x, hints, list);
+            recover_layer_edge_list(col, x, list, all, pinned, opt.clearance)
+        })
+        .0;
+        for (p, p0) in x.iter_mut().zip(&start) {
+            if (*p - *p0).length() > col.reach {
+                *p = *p0;
+            }
+        }
+        pushes
+    }
+
     /// Over layers, after the last vertex recovery: its pushes out of a layer can drag
     /// the edges at the moved vertices back through it, so the layer-crossing edges get
     /// their pushes once more, and then only the body is kept out exactly (a push out of
@@ -1072,14 +1102,9 @@ impl Rounds<'_> {
         report: &mut DressReport,
         cache: &mut HitCache,
     ) -> usize {
-        let (col, opt, springs) = (self.col, self.opt, &self.binding.working);
+        let (col, opt) = (self.col, self.opt);
         let s = col.count();
-        report.recovered_edges +=
-            sweep_crossing_edges(x, &springs.edges, true, LAYER_EDGE_SWEEPS, |x, list| {
-                let all = cache.at(&col, x, hints, list);
-                recover_layer_edge_list(col, x, list, all, pinned, opt.clearance)
-            })
-            .0;
+        report.recovered_edges += self.sweep_layer_edges(x, hints, pinned, cache);
         let body = Colliders::body(col.body);
         let mut body_hints: Vec<u32> = hints.iter().step_by(s).copied().collect();
         let found = body.hits(x, &mut body_hints, opt.clearance);
