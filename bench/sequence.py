@@ -303,12 +303,15 @@ def _yes(ok: bool) -> str:
 def write_markdown(path: Path, data: dict) -> None:
     from redress.io.atomic import atomic_write
 
+    from redress.api import SequencePlan
+
+    later = SequencePlan({}, {}).later
+    budget = ", ".join(f"`sequence_{k}={later[k]}`" for k in
+                       ("rounds", "adjust_passes", "drape_steps", "relax_iterations", "inertia"))
     lines = page_head("redress animation sequences", "sequence.py", "sequence_results.json", data)
     lines += [
          f"- Options: `{json.dumps(data['options'])}` (sequence budget defaults of "
-         "`Binding.dress_sequence` unless given: `sequence_rounds=0`, "
-         "`sequence_adjust_passes=20`, `sequence_drape_steps=1`, `sequence_relax_iterations=15`, "
-         "`sequence_inertia=0.08`; "
+         f"`Binding.dress_sequence` unless given: {budget}; "
          "frame 0 is a full dress)",
          "- Data: `makehuman/<body>/sequences/<pose>_transition.npz` (24 frames, frame 0 = "
          "rest, frame 23 = pose); figures `redress.quality.figures(exact=False)`, the last "
