@@ -301,9 +301,8 @@ def _yes(ok: bool) -> str:
 
 
 def write_markdown(path: Path, data: dict) -> None:
-    from redress.io.atomic import atomic_write
-
     from redress.api import SequencePlan
+    from redress.io.atomic import atomic_write
 
     later = SequencePlan({}, {}).later
     budget = ", ".join(f"`sequence_{k}={later[k]}`" for k in
