@@ -253,7 +253,7 @@ def test_shared_combinations_layer_figures(body: str, inner: str, outer: str) ->
 
 def test_issue_layers_the_outer_layer_is_not_carried_across_a_folded_inner_leg() -> None:
     """At fight02's bent knee the inner trouser leg folds on itself; the closing layer edge
-    sweeps used to carry outer vertices across it, push after push, 10-24 cm from their
+    sweeps used to carry outer vertices across it, push after push, 5-12 cm from their
     neighbours: 7 outer edges through the body outside self-contact, stretched up to 5.9x."""
     from redress.quality import figures_for_vertices
 
@@ -262,7 +262,8 @@ def test_issue_layers_the_outer_layer_is_not_carried_across_a_folded_inner_leg()
         pytest.skip("shared assets absent (set REDRESS_SHARED_ASSETS)")
     layers = bind_layers([base / "garments" / "female_sportsuit01.obj",
                           base / "garments" / "female_casualsuit01.obj"], base / "body" / "rest.obj")
-    bv, bf = (lambda m: (m.vertices, m.faces))(redress.read_mesh(base / "poses" / "fight02.obj"))
+    posed = redress.read_mesh(base / "poses" / "fight02.obj")
+    bv, bf = posed.vertices, posed.faces
     mask = np.load(base / "poses" / "fight02_selfcontact.npy")
     outer = layers.dress(bv)[1]
     q = figures_for_vertices(outer.vertices, outer.binding, bv, bf, mask, pinched=outer.pinched)

@@ -1058,7 +1058,7 @@ impl Rounds<'_> {
     /// goes back to where the sweeps found it. Such a vertex was not taken out of the layer
     /// beneath but carried across it, push after push, where the layer folds on itself (at
     /// a bent knee: the thigh's and the calf's sheets of an inner trouser leg): it ends
-    /// 10–24 cm from its neighbours, its edges chords through the body. Measured on the
+    /// 5–12 cm from its neighbours, its edges chords through the body. Measured on the
     /// shared layered pairs × 5 poses (`bench/layer_figures.py`): outer edges through the
     /// inner layer outside self-contact mean 0.062% → 0.056%, worst 0.140% → 0.109%, poses
     /// ≤ 0.1% 8 → 9 of 10 (female × fight02 0.124% → 0.078%), outer stretch p99 mean
