@@ -9,6 +9,12 @@ self-contact (:func:`layers.crossing_share`) and per layer the figures of
     .venv/bin/python bench/layer_figures.py
     .venv/bin/python bench/layer_figures.py --options '{"relax_iterations": 0}'
     .venv/bin/python bench/layer_figures.py --bind-options '{"inner_yield": false}'
+    .venv/bin/python bench/layer_figures.py --poses heldout:16   # 16 mixed poses per body
+
+``--poses heldout:N`` dresses the pairs on ``N`` poses per body mixed from the shared ones
+(``bench/heldout.py``'s :func:`heldout.make_poses`, seed :data:`HELDOUT_SEED`, its
+self-contact masks): the check that a change is not tuned to the five shared poses. About
+40 seconds for 16.
 
 Reads ``../shared/assets`` (or ``REDRESS_SHARED_ASSETS``); fails with a message without it.
 """
@@ -26,9 +32,24 @@ from common import SHARED_POSES, figures_main, load  # noqa: E402
 from layers import PAIRS, ROOT, crossing_share  # noqa: E402
 
 FIELDS = ("inside", "crossing_edges", "stretch_p99", "stretch_max", "cusp_share")
+#: Seed of the mixed poses of ``--poses heldout:N`` (not ``bench/heldout.py``'s default, 7).
+HELDOUT_SEED = 11
 
 
-def run(options: dict, bind_options: dict, poses: list[str]) -> list[dict]:
+def _poses(body: str, poses: str):
+    """``(label, posed vertices (nb, 3), self-contact mask (nb,))`` of ``body`` for the
+    ``--poses`` value: comma-separated shared poses, or ``heldout:N`` mixed ones."""
+    root = ROOT / body
+    if poses.startswith("heldout:"):
+        import heldout
+
+        vs, masks, _, _ = heldout.make_poses(body, int(poses.split(":", 1)[1]), HELDOUT_SEED)
+        return [(f"mix{k}", v, m) for k, (v, m) in enumerate(zip(vs, masks))]
+    return [(p, load(root / "poses" / f"{p}.obj")[0],
+             np.load(root / "poses" / f"{p}_selfcontact.npy")) for p in poses.split(",")]
+
+
+def run(options: dict, bind_options: dict, poses: str) -> list[dict]:
     from redress.layers import bind_layers
     from redress.quality import figures_for_vertices
 
@@ -36,11 +57,10 @@ def run(options: dict, bind_options: dict, poses: list[str]) -> list[dict]:
     for body, names in PAIRS.items():
         root = ROOT / body
         rest = load(root / "body" / "rest.obj")
+        bf = rest[1]
         layered = bind_layers([load(root / "garments" / f"{g}.obj") for g in names], rest,
                               **bind_options)
-        for pose in poses:
-            bv, bf = load(root / "poses" / f"{pose}.obj")
-            mask = np.load(root / "poses" / f"{pose}_selfcontact.npy")
+        for pose, bv, mask in _poses(body, poses):
             results = layered.dress(bv, **options)
             count, share = crossing_share(results[1], results[:1], bv, bf, mask)
             layers = []
@@ -68,8 +88,9 @@ def summary(rows: list[dict]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     return figures_main(argv, __doc__, "layer_figures",
-                        ("--poses", ",".join(SHARED_POSES), "comma-separated poses"),
-                        lambda o, b, poses: run(o, b, poses.split(",")), summary)
+                        ("--poses", ",".join(SHARED_POSES),
+                         "comma-separated poses, or heldout:N mixed poses per body"),
+                        run, summary)
 
 
 if __name__ == "__main__":
