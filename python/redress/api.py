@@ -29,7 +29,7 @@ __all__ = [
 MeshLike = Union[str, os.PathLike, MeshData, "trimesh.Trimesh", tuple]  # noqa: F821
 
 _BIND_KEYS = {"anchor", "clearance", "repair", "repair_iterations", "threshold", "relax_iterations",
-              "unit"}
+              "proxy_above", "proxy_vertices", "unit"}
 #: Bind options that are also the binding's defaults for dressing.
 _SHARED_KEYS = {"clearance", "threshold", "relax_iterations"}
 
@@ -470,6 +470,12 @@ class Binding:
         return dict(self._core.repair_report)
 
     @property
+    def proxy_vertex_count(self) -> int:
+        """Vertices of the proxy the garment is dressed through (0: dressed itself); see
+        the ``proxy_above`` option of :func:`bind`."""
+        return int(self._core.proxy_vertex_count)
+
+    @property
     def anchors(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The distance map: body triangle ``(n,)``, barycentric ``(n, 3)``, local offset
         ``(n, 3)`` (tangent, bitangent, normal; metres, whatever the meshes' unit)."""
@@ -655,7 +661,15 @@ def bind(garment: MeshLike, body_rest: MeshLike, **options: Any) -> Binding:
         ``anchor`` ('surface' | 'vertex'), ``clearance`` (m, default 0.002), ``repair``
         (default True), ``repair_iterations``, ``threshold``, ``relax_iterations``
         (default 40: the strain relaxation the rest fit is settled with; given here, it is
-        also the binding's default for :meth:`Binding.dress`, whose own default is 25).
+        also the binding's default for :meth:`Binding.dress`, whose own default is 25),
+        ``proxy_above`` (default 20000; 0 = never) and ``proxy_vertices`` (default 3000):
+        a garment with more vertices than ``proxy_above`` (and no layer under it) is
+        dressed through a proxy — the garment simplified to about ``proxy_vertices``
+        vertices (meshoptimizer), which gets the whole pipeline — and wrapped onto it
+        (each vertex follows the proxy triangle under it, offset in its local frame), then
+        kept outside the posed body by a recovery of its own vertices and edges. The wrap
+        keeps a large garment's dress to a few proxy-sized passes and one search of its
+        own vertices; :attr:`Binding.proxy_vertex_count` says whether it is used.
     """
     g = as_mesh(garment, "garment")
     b = as_mesh(body_rest, "rest body")

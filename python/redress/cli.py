@@ -102,10 +102,11 @@ def _posed(path: str, rest: Any) -> np.ndarray:
 def _options(args: argparse.Namespace) -> tuple[dict, dict]:
     """(bind options, dress options) given on the command line."""
     bind_opts = {k: getattr(args, k, None) for k in ("clearance", "threshold", "anchor",
-                                                     "relax_iterations", "unit")}
+                                                     "relax_iterations", "proxy_above",
+                                                     "proxy_vertices", "unit")}
     dress_opts = {k: getattr(args, k, None) for k in (
         "clearance", "threshold", "compression", "drape_steps", "fabric", "rotation", "threads",
-        "relax_iterations", "stretch_cap", "cusp_steps")}
+        "relax_iterations", "stretch_cap", "cusp_steps", "wrap_relax_iterations")}
     return ({k: v for k, v in bind_opts.items() if v is not None},
             {k: v for k, v in dress_opts.items() if v is not None})
 
@@ -814,6 +815,14 @@ def _dress_options(p: argparse.ArgumentParser, drape: bool = True) -> None:
     p.add_argument("--cusp-steps", type=int, help="steps smoothing the sharpest folds "
                    "(default 6; 0 = off; single garments only)")
     p.add_argument("--fabric", choices=("woven", "stretchy"), help="drape fabric preset")
+    p.add_argument("--proxy-above", type=int, metavar="N",
+                   help="dress garments of more than N vertices through a simplified proxy "
+                   "and wrap them onto it (default 20000; 0 = never; single garments only)")
+    p.add_argument("--proxy-vertices", type=int, metavar="N",
+                   help="vertices of that proxy (default 3000)")
+    p.add_argument("--wrap-relax-iterations", type=int, metavar="N",
+                   help="strain relaxation of a proxied garment itself once wrapped "
+                   "(default 0; 3 lowers its stretch at about a fifth more time)")
     p.add_argument("--threads", type=int, help="worker threads (0 = all cores)")
     p.add_argument("--self-contact", metavar="MASK.npy",
                    help="(nb,) bool body self-contact mask for the quality figures")

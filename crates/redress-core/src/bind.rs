@@ -6,9 +6,11 @@ use crate::collider::{stack, Colliders};
 use crate::error::{Error, Result};
 use crate::mesh::{edge_lengths, unique_edges, validate, vertex_adjacency, TriMesh};
 use crate::position_adjust::{position_adjust, AdjustOptions, Springs};
+use crate::proxy_mesh::proxy_mesh;
 use crate::recover::{recover_layer_edges, recover_vertices_in};
 use crate::strain_relax::{Acceleration, CHEBYSHEV_RHO};
 use crate::surface::Surface;
+use crate::wrap::{nearest_proxy_vertex, wrap_map, wrapped, Proxy};
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -52,7 +54,18 @@ pub struct BindOptions {
     /// Strain-relaxation iterations of the dress the rest fit is settled with (default
     /// [`REST_RELAX_ITERATIONS`]).
     pub relax_iterations: usize,
+    /// Garments with more vertices than this are dressed through a proxy of about
+    /// `proxy_vertices` vertices and wrapped onto it ([`crate::wrap`]); 0 = never. Not
+    /// over layers.
+    pub proxy_above: usize,
+    /// Vertices of the proxy (see `proxy_above`).
+    pub proxy_vertices: usize,
 }
+
+/// Default [`BindOptions::proxy_above`].
+pub const PROXY_ABOVE: usize = 20_000;
+/// Default [`BindOptions::proxy_vertices`].
+pub const PROXY_VERTICES: usize = 3_000;
 
 /// Relaxation iterations of the rest fit: more than a dress's 25, as the rest fit is made
 /// once per garment. Dressing the rest pose still moves the bound garment by under 0.02 mm
@@ -70,6 +83,8 @@ impl Default for BindOptions {
             repair_iterations: 40,
             threshold: 0.01,
             relax_iterations: REST_RELAX_ITERATIONS,
+            proxy_above: PROXY_ABOVE,
+            proxy_vertices: PROXY_VERTICES,
         }
     }
 }
@@ -135,6 +150,9 @@ pub struct Binding {
     pub repair: RepairReport,
     /// Options used.
     pub options: BindOptions,
+    /// The proxy this garment is dressed through, if it is (see
+    /// [`BindOptions::proxy_above`]).
+    pub proxy: Option<Box<Proxy>>,
 }
 
 impl Binding {
@@ -178,6 +196,14 @@ impl Binding {
             }
             crate::mesh::validate_positions(s, "start positions")?;
         }
+        let use_proxy = options.proxy_above > 0
+            && garment.positions.len() > options.proxy_above
+            && options.proxy_vertices < garment.positions.len()
+            && layers.is_empty()
+            && start.is_none();
+        if use_proxy {
+            return Self::new_with_proxy(garment, body, options);
+        }
         let body = Surface::new(body);
         check_fitted(&garment, &body)?;
         let layers: Vec<Surface> = layers.into_iter().map(Surface::new).collect();
@@ -217,6 +243,7 @@ impl Binding {
             facing: Vec::new(),
             repair,
             options,
+            proxy: None,
         };
         if options.repair {
             // Once without the drape to fix the working lengths, once with it (the
@@ -232,6 +259,112 @@ impl Binding {
         } else {
             b.facing = crate::untangle::facing(&b.bound, &b.faces, &b.anchor_normals());
         }
+        Ok(b)
+    }
+
+    /// Bind a large garment through its proxy: the proxy ([`proxy_mesh`]) is bound like any
+    /// garment (rest repair, settle, distance map); the garment follows its rest repair
+    /// through the wrap and is then kept outside the rest body by the wrapped garment's own
+    /// recovery ([`Binding::recover_wrapped`]), the one every dress ends with, so that
+    /// dressing the rest pose leaves it where it is bound.
+    fn new_with_proxy(garment: TriMesh, body: TriMesh, options: BindOptions) -> Result<Self> {
+        let pm = proxy_mesh(&garment, options.proxy_vertices)?;
+        let proxy_options = BindOptions {
+            proxy_above: 0,
+            ..options
+        };
+        let proxy = Self::new(pm.mesh.clone(), body.clone(), proxy_options)?;
+        let mut surface = Surface::new(pm.mesh);
+        let n = garment.positions.len();
+        let edges = unique_edges(&garment.faces);
+        let near = nearest_proxy_vertex(&garment.positions, &edges, &pm.vertices);
+        let as_given = wrap_map(&surface, &garment.positions, &near);
+        surface.set_positions(&proxy.bound, "bound proxy")?;
+        let start = if options.repair {
+            wrapped(&surface, &as_given)
+        } else {
+            garment.positions.clone()
+        };
+        let body = Surface::new(body);
+        let rest_len = edge_lengths(&garment.positions, &edges);
+        let springs = Springs {
+            edges,
+            rest: rest_len,
+        };
+        let adjacency = vertex_adjacency(n, &springs.edges);
+        let anchors = distance_map(&body, &start, options.anchor);
+        let sweep = crate::position_adjust::sweep_order(&springs.edges, n);
+        let mut b = Self {
+            body,
+            layers: Vec::new(),
+            stacked: None,
+            faces: garment.faces,
+            rest: garment.positions,
+            bound: start,
+            sweep,
+            working: springs.clone(),
+            springs,
+            adjacency,
+            anchors,
+            facing: Vec::new(),
+            repair: RepairReport::default(),
+            options,
+            proxy: None,
+        };
+        let mut hints = b.first_hints();
+        let before = Colliders::body(&b.body).hits(&b.rest, &mut hints, options.clearance);
+        let tol = options.clearance * 1e-3;
+        b.repair.inside_before = before.iter().filter(|h| h.distance < 0.0).count();
+        b.repair.within_clearance_before = before
+            .iter()
+            .filter(|h| h.distance < options.clearance - tol)
+            .count();
+        b.repair.iterations = proxy.repair.iterations;
+        if options.repair {
+            let opt = crate::dress::DressOptions {
+                clearance: options.clearance,
+                threshold: options.threshold,
+                ..Default::default()
+            };
+            let mut x = b.bound.clone();
+            let mut hints = b.first_hints();
+            let mut pinned = vec![false; n];
+            let body = b.body.clone();
+            let (hits, _) = b.recover_wrapped(&body, &mut x, &mut hints, &mut pinned, &opt);
+            b.repair.inside_after = hits
+                .iter()
+                .zip(&pinned)
+                .filter(|(h, &p)| !p && h.distance < 0.0)
+                .count();
+            b.bound = x;
+            b.anchors = distance_map(&b.body, &b.bound, options.anchor);
+            let bound_len = edge_lengths(&b.bound, &b.springs.edges);
+            for (w, l) in b.working.rest.iter_mut().zip(bound_len) {
+                *w = w.max(l);
+            }
+        }
+        let moves: Vec<f64> = b
+            .bound
+            .iter()
+            .zip(&b.rest)
+            .map(|(a, r)| (*a - *r).length())
+            .collect();
+        let moved: Vec<f64> = moves.iter().copied().filter(|&d| d > 1e-5).collect();
+        b.repair.moved = moved.len();
+        b.repair.mean_move = if moved.is_empty() {
+            0.0
+        } else {
+            moved.iter().sum::<f64>() / moved.len() as f64
+        };
+        b.repair.max_move = moves.iter().copied().fold(0.0, f64::max);
+        b.facing = crate::untangle::facing(&b.bound, &b.faces, &b.anchor_normals());
+        let wrap = wrap_map(&surface, &b.bound, &near);
+        b.proxy = Some(Box::new(Proxy {
+            binding: proxy,
+            vertices: pm.vertices,
+            surface,
+            wrap,
+        }));
         Ok(b)
     }
 
@@ -337,6 +470,9 @@ impl Binding {
     }
 }
 
+/// The smallest proxy accepted: under it a proxy cannot follow a body's limbs.
+pub const MIN_PROXY_VERTICES: usize = 100;
+
 fn check_options(o: &BindOptions) -> Result<()> {
     if !(o.clearance >= 0.0 && o.clearance < 0.1) {
         return Err(Error::InvalidOption(format!(
@@ -348,6 +484,12 @@ fn check_options(o: &BindOptions) -> Result<()> {
         return Err(Error::InvalidOption(format!(
             "threshold must be in (0, 1), got {}",
             o.threshold
+        )));
+    }
+    if o.proxy_above > 0 && o.proxy_vertices < MIN_PROXY_VERTICES {
+        return Err(Error::InvalidOption(format!(
+            "proxy_vertices must be at least {MIN_PROXY_VERTICES}, got {}",
+            o.proxy_vertices
         )));
     }
     let most = crate::dress::MAX_PASSES;
@@ -439,20 +581,25 @@ pub fn distance_map(body: &Surface, x: &[DVec3], rule: AnchorRule) -> Vec<Anchor
                     (t, bary)
                 }
             };
-            let q = body.point_at(tri, bary);
-            let n = body.smooth_normal(tri, bary);
-            let t = body.tangent(tri, n);
-            let b = n.cross(t);
-            let o = p - q;
-            Anchor {
-                tri,
-                bary,
-                local: DVec3::new(o.dot(t), o.dot(b), o.dot(n)),
-                offset: o,
-                normal: n,
-            }
+            anchor_at(body, p, tri, bary)
         })
         .collect()
+}
+
+/// The distance-map entry of point `p` bound to the point at `bary` in triangle `tri`.
+pub fn anchor_at(body: &Surface, p: DVec3, tri: u32, bary: [f64; 3]) -> Anchor {
+    let q = body.point_at(tri, bary);
+    let n = body.smooth_normal(tri, bary);
+    let t = body.tangent(tri, n);
+    let b = n.cross(t);
+    let o = p - q;
+    Anchor {
+        tri,
+        bary,
+        local: DVec3::new(o.dot(t), o.dot(b), o.dot(n)),
+        offset: o,
+        normal: n,
+    }
 }
 
 /// Push every vertex out of the rest body to the clearance, spreading each push over its

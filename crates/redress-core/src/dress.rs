@@ -6,6 +6,7 @@ use crate::collider::{Colliders, HitCache};
 use crate::conform::{conform, pin_point, RotationRule};
 use crate::cusp_smooth::CuspModel;
 use crate::drape::{drape_in, DrapeModel, DrapeOptions, DrapeReport};
+use crate::dress_proxy::ProxyState;
 use crate::error::{Error, Result};
 use crate::position_adjust::{
     collision_planes, plane_within_reach, position_adjust_in_order, AdjustOptions, Plane,
@@ -71,6 +72,9 @@ pub struct DressOptions {
     /// Single garments: steps of cusp smoothing after the relaxation, before the closing
     /// recovery ([`crate::cusp_smooth`]; 0 = off).
     pub cusp_steps: usize,
+    /// Garments dressed through a proxy ([`crate::dress_proxy`]): strain-relaxation
+    /// iterations of the garment itself once wrapped, before its recovery (0 = off).
+    pub wrap_relax_iterations: usize,
 }
 
 /// Share of the clearance that a garment edge's middle is pushed out to, and that the
@@ -109,6 +113,7 @@ impl Default for DressOptions {
             stretch_cap: 0.2,
             cap_passes: 50,
             cusp_steps: 6,
+            wrap_relax_iterations: 0,
         }
     }
 }
@@ -183,6 +188,8 @@ pub struct DressState {
     pub relax: Option<RelaxModel>,
     /// The cusp-smoothing model, built on first use.
     pub cusp: Option<CuspModel>,
+    /// With a proxy ([`crate::wrap`]), the proxy's scratch.
+    pub proxy: Option<Box<ProxyState>>,
 }
 
 impl Binding {
@@ -217,6 +224,7 @@ impl Binding {
             drape: None,
             relax: None,
             cusp: None,
+            proxy: self.proxy.as_ref().map(|p| Box::new(ProxyState::new(p))),
         }
     }
 
@@ -226,7 +234,7 @@ impl Binding {
     /// found, so a cold dress that kept the last pose's hints depended on the poses dressed
     /// before it (found on male_casualsuit03 × standing02: one crossing edge on a fresh
     /// binding, none after three other poses).
-    fn first_hints(&self) -> Vec<u32> {
+    pub(crate) fn first_hints(&self) -> Vec<u32> {
         let s = 1 + self.layers.len();
         let nb = self.body.mesh.faces.len() as u32;
         self.anchors
@@ -267,6 +275,9 @@ impl Binding {
         warm: Option<WarmStart<'_>>,
     ) -> Result<(DressOutput, Vec<DVec3>)> {
         check_options(opt)?;
+        if let (Some(proxy), true) = (&self.proxy, layers.is_empty()) {
+            return self.dress_through_proxy(proxy, posed, opt, state, warm);
+        }
         let t_total = Instant::now();
         if layers.len() != self.layers.len() {
             return Err(Error::Mismatch(format!(
@@ -643,7 +654,7 @@ fn rest_load_compensation(
 /// Relax `x` with [`RelaxModel::relax`] inside the half-spaces of the closest points of its
 /// vertices and of its edge middles (one search each, at the start).
 #[allow(clippy::too_many_arguments)]
-fn relax_in_planes(
+pub(crate) fn relax_in_planes(
     b: &Binding,
     col: Colliders<'_>,
     model: &RelaxModel,
@@ -704,7 +715,7 @@ fn relax_in_planes(
 /// `(n, 3)` that moved since searched again (their `hints` `(n,)` updated): what
 /// [`Colliders::hits`] gives at `x`, a search's answer not depending on its hint. (Not a
 /// [`HitCache`]: its second array of rows slowed the default dress by 4–6%, session 15.)
-fn moved_searched_again(
+pub(crate) fn moved_searched_again(
     col: Colliders<'_>,
     x: &[DVec3],
     hints: &mut [u32],
@@ -1241,6 +1252,7 @@ pub(crate) fn check_options(o: &DressOptions) -> Result<()> {
         ("relax_iterations", o.relax_iterations, MAX_PASSES),
         ("cap_passes", o.cap_passes, MAX_PASSES),
         ("cusp_steps", o.cusp_steps, MAX_PASSES),
+        ("wrap_relax_iterations", o.wrap_relax_iterations, MAX_PASSES),
         ("drape_steps", o.drape.steps, MAX_PASSES),
         ("cg_iterations", o.drape.cg_iterations, MAX_PASSES),
         ("strain_passes", o.drape.strain_passes, MAX_PASSES),
@@ -1260,7 +1272,7 @@ pub const MAX_ROUNDS: usize = 100;
 pub const MAX_PASSES: usize = 10_000;
 
 /// The edges of `edges` with an end that `x` moved away from `before` (both `(n, 3)`).
-fn edges_at_moved(edges: &[[u32; 2]], x: &[DVec3], before: &[DVec3]) -> Vec<[u32; 2]> {
+pub(crate) fn edges_at_moved(edges: &[[u32; 2]], x: &[DVec3], before: &[DVec3]) -> Vec<[u32; 2]> {
     edges
         .iter()
         .filter(|e| e.iter().any(|&v| x[v as usize] != before[v as usize]))

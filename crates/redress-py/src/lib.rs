@@ -175,6 +175,8 @@ fn bind_options(o: Option<&Bound<'_, PyDict>>) -> PyResult<core::BindOptions> {
         repair_iterations: r.get("repair_iterations", d.repair_iterations)?,
         threshold: r.get("threshold", d.threshold)?,
         relax_iterations: r.get("relax_iterations", d.relax_iterations)?,
+        proxy_above: r.get("proxy_above", d.proxy_above)?,
+        proxy_vertices: r.get("proxy_vertices", d.proxy_vertices)?,
     };
     r.finish()?;
     Ok(out)
@@ -238,6 +240,7 @@ fn dress_options(o: Option<&Bound<'_, PyDict>>) -> PyResult<(core::DressOptions,
         stretch_cap: r.get("stretch_cap", d.stretch_cap)?,
         cap_passes: r.get("cap_passes", d.cap_passes)?,
         cusp_steps: r.get("cusp_steps", d.cusp_steps)?,
+        wrap_relax_iterations: r.get("wrap_relax_iterations", d.wrap_relax_iterations)?,
     };
     let threads: usize = r.get("threads", 0usize)?;
     r.finish()?;
@@ -420,6 +423,33 @@ impl Binding {
         d.set_item("max_move", r.max_move)?;
         d.set_item("iterations", r.iterations)?;
         Ok(d)
+    }
+
+    /// Vertices of the proxy the garment is dressed through (0: dressed itself).
+    #[getter]
+    fn proxy_vertex_count(&self) -> usize {
+        self.inner.proxy.as_ref().map_or(0, |p| p.vertices.len())
+    }
+
+    /// The proxy: garment vertex of each proxy vertex `(p,)` int64 and its triangles
+    /// `(q, 3)` int64 over them; `None` without a proxy.
+    #[getter]
+    fn proxy<'py>(&self, py: Python<'py>) -> PyResult<Option<(Arr1<'py, i64>, Arr2<'py, i64>)>> {
+        let Some(p) = self.inner.proxy.as_ref() else {
+            return Ok(None);
+        };
+        let ids: Vec<i64> = p.vertices.iter().map(|&i| i as i64).collect();
+        let flat: Vec<i64> = p
+            .surface
+            .mesh
+            .faces
+            .iter()
+            .flat_map(|f| f.map(|i| i as i64))
+            .collect();
+        let faces = flat
+            .into_pyarray(py)
+            .reshape([p.surface.mesh.faces.len(), 3])?;
+        Ok(Some((ids.into_pyarray(py), faces)))
     }
 
     /// Number of layers the garment was bound over.

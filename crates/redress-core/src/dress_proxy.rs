@@ -1,0 +1,283 @@
+//! Dressing a large garment through its proxy: the proxy is dressed with the whole
+//! pipeline, the garment is wrapped onto it ([`crate::wrap`]), and the wrapped garment is
+//! kept outside the posed body by a recovery of its own vertices and edges.
+//!
+//! Everything that needs many iterations over the garment (adjustment rounds, drape,
+//! relaxation, cusp smoothing) runs on the proxy; the garment itself is searched about
+//! once. Its stretch follows the proxy's, as each of its edges moves with the proxy
+//! triangles under it.
+
+use crate::bind::Binding;
+use crate::collider::Colliders;
+use crate::conform::pin_point;
+use crate::dress::{
+    edges_at_moved, moved_searched_again, DressOptions, DressOutput, DressState, WarmStart,
+};
+use crate::error::{Error, Result};
+use crate::position_adjust::{collision_planes, plane_within_reach, Plane};
+use crate::recover::{recover_edge_list, recover_vertices_from};
+use crate::strain_relax::{Acceleration, Inertia, RelaxModel, ANDERSON_DEPTH};
+use crate::stretch::{percentile, stretch};
+use crate::surface::{SignedHit, Surface};
+use crate::wrap::{wrapped, wrapped_velocities, Proxy};
+use glam::DVec3;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Edge pushes of the wrapped garment's recovery, each followed by the vertex recovery of
+/// what it moved.
+const WRAP_EDGE_SWEEPS: usize = 4;
+
+/// The proxy's part of a [`DressState`].
+#[derive(Debug, Clone)]
+pub struct ProxyState {
+    /// The proxy binding's own scratch (its body is the posed body, refitted per pose).
+    pub state: DressState,
+    /// The proxy surface, moved to the dressed proxy of the last call.
+    pub surface: Surface,
+    /// The last call's proxy result, for the next warm start: the garment's vertices at the
+    /// proxy's vertices `(p, 3)` (to recognise the warm start as that call's), and the
+    /// proxy's dressed vertices, conformed vertices and velocities `(p, 3)`.
+    pub last: Option<[Vec<DVec3>; 4]>,
+}
+
+impl ProxyState {
+    /// Fresh scratch for `proxy`.
+    pub fn new(proxy: &Proxy) -> Self {
+        Self {
+            state: proxy.binding.state(),
+            surface: proxy.surface.clone(),
+            last: None,
+        }
+    }
+}
+
+/// What [`Binding::recover_wrapped`] moved.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct WrapRecovery {
+    /// Vertex pushes.
+    pub vertices: usize,
+    /// Edge pushes.
+    pub edges: usize,
+}
+
+impl Binding {
+    /// Keep the wrapped garment `x` `(n, 3)` outside `body` (posed): push every vertex
+    /// within the clearance out (a pinched one to its pin point, `pinned` set), then, with
+    /// the edge recovery, push the edges whose chords pass through the body and recover the
+    /// vertices those pushes moved, a few times. Returns the exact hits of the final `x`.
+    pub(crate) fn recover_wrapped(
+        &self,
+        body: &Surface,
+        x: &mut [DVec3],
+        hints: &mut [u32],
+        pinned: &mut [bool],
+        opt: &DressOptions,
+    ) -> (Vec<SignedHit>, WrapRecovery) {
+        let col = Colliders::body(body);
+        let pin = |i: usize| pin_point(body, &self.anchors[i], opt.rotation, opt.clearance);
+        let mut count = WrapRecovery::default();
+        let mut searched = x.to_vec();
+        let found = col.hits(x, hints, opt.clearance);
+        let (c, hits) = recover_vertices_from(col, x, hints, pinned, opt.clearance, &pin, found);
+        count.vertices += c.vertices;
+        let mut hits = moved_searched_again(col, x, hints, &searched, hits);
+        if !opt.edge_recovery {
+            return (hits, count);
+        }
+        // The first sweep tests every edge that could reach the body; the later ones only
+        // the edges at vertices the last sweep and its recovery moved.
+        let mut list = self.working.edges.clone();
+        for _ in 0..WRAP_EDGE_SWEEPS {
+            searched.copy_from_slice(x);
+            let d: Vec<f64> = hits.iter().map(|h| h.distance).collect();
+            let e = recover_edge_list(body, x, &list, &d, pinned, opt.edge_clearance()).len();
+            count.edges += e;
+            if e == 0 {
+                break;
+            }
+            let pushed_at = searched.clone();
+            hits = moved_searched_again(col, x, hints, &searched, hits);
+            searched.copy_from_slice(x);
+            let (c, after) =
+                recover_vertices_from(col, x, hints, pinned, opt.clearance, &pin, hits);
+            count.vertices += c.vertices;
+            hits = moved_searched_again(col, x, hints, &searched, after);
+            list = edges_at_moved(&self.working.edges, x, &pushed_at);
+        }
+        (hits, count)
+    }
+
+    /// Relax the wrapped garment `x` `(n, 3)` ([`DressOptions::wrap_relax_iterations`]):
+    /// the proxy holds its own edges to the band but not the garment's, which cross its
+    /// triangles in every direction; one closest-point search of the garment gives the
+    /// half-spaces (each edge middle gets the half-space halfway between its ends', no
+    /// search of its own), the recovery after it takes out what the relaxation left inside.
+    fn relax_wrapped(
+        &self,
+        body: &Surface,
+        x: &mut [DVec3],
+        hints: &mut [u32],
+        pinned: &[bool],
+        opt: &DressOptions,
+        model: &mut Option<RelaxModel>,
+    ) -> Result<()> {
+        if model.is_none() {
+            *model = Some(self.relax_model(Acceleration::Anderson(ANDERSON_DEPTH))?);
+        }
+        let Some(model) = model.as_ref() else {
+            return Ok(());
+        };
+        let hits = Colliders::body(body).hits(x, hints, opt.clearance);
+        let vertex_planes = collision_planes(&hits, pinned, opt.clearance);
+        let middle_planes: Vec<Option<Plane>> = self
+            .working
+            .edges
+            .par_iter()
+            .map(|e| {
+                let (hi, hj) = (&hits[e[0] as usize], &hits[e[1] as usize]);
+                if pinned[e[0] as usize] || pinned[e[1] as usize] {
+                    return None;
+                }
+                let normal = (hi.normal + hj.normal).try_normalize()?;
+                let point = 0.5 * (hi.hit.point + hj.hit.point);
+                plane_within_reach(
+                    hi.distance.min(hj.distance),
+                    point,
+                    normal,
+                    opt.edge_clearance(),
+                )
+            })
+            .collect();
+        let band = (1.0 - opt.compression, 1.0 + opt.threshold);
+        model.relax(
+            x,
+            &vertex_planes,
+            &middle_planes,
+            pinned,
+            band,
+            opt.wrap_relax_iterations,
+            Inertia::NONE,
+        );
+        Ok(())
+    }
+
+    /// [`Binding::dress_warm`] of a garment bound through `proxy`.
+    pub(crate) fn dress_through_proxy(
+        &self,
+        proxy: &Proxy,
+        posed: &[DVec3],
+        opt: &DressOptions,
+        state: &mut DressState,
+        warm: Option<WarmStart<'_>>,
+    ) -> Result<(DressOutput, Vec<DVec3>)> {
+        let t_total = Instant::now();
+        let n = self.len();
+        let ps = state
+            .proxy
+            .get_or_insert_with(|| Box::new(ProxyState::new(proxy)));
+        let last = ps.last.take();
+        let ids = &proxy.vertices;
+        let at = |a: &[DVec3]| -> Vec<DVec3> { ids.iter().map(|&i| a[i as usize]).collect() };
+        let restricted = match warm {
+            Some(w)
+                if w.vertices.len() == n && w.conformed.len() == n && w.velocities.len() == n =>
+            {
+                match last {
+                    // The warm start is the last call's result: carry the proxy's own.
+                    Some([seen, v, c, u]) if seen == at(w.vertices) => Some([v, c, u]),
+                    _ => Some([at(w.vertices), at(w.conformed), at(w.velocities)]),
+                }
+            }
+            _ => None,
+        };
+        let proxy_warm = restricted.as_ref().map(|[v, c, u]| WarmStart {
+            vertices: v,
+            conformed: c,
+            velocities: u,
+        });
+        let (pout, pconformed) = proxy
+            .binding
+            .dress_warm(posed, opt, &mut ps.state, proxy_warm)?;
+
+        let t = Instant::now();
+        ps.surface.set_positions(&pout.vertices, "dressed proxy")?;
+        let mut x = wrapped(&ps.surface, &proxy.wrap);
+        let conformed = x.clone();
+        let velocities = wrapped_velocities(&ps.surface, &proxy.wrap, &pout.velocities);
+        let t_wrap = ms(t);
+
+        let t = Instant::now();
+        if warm.is_none() || state.hints.len() != n {
+            state.hints = self.first_hints();
+        }
+        let mut pinned = vec![false; n];
+        let body = &ps.state.body;
+        if opt.wrap_relax_iterations > 0 {
+            self.relax_wrapped(
+                body,
+                &mut x,
+                &mut state.hints,
+                &pinned,
+                opt,
+                &mut state.relax,
+            )?;
+        }
+        let t_relax = ms(t);
+        let t = Instant::now();
+        let (hits, moved) = self.recover_wrapped(body, &mut x, &mut state.hints, &mut pinned, opt);
+        let t_rec = ms(t);
+        if x.iter().any(|p| !p.is_finite()) {
+            return Err(Error::InvalidMesh(
+                "the wrapped garment has non-finite positions (a collapsed proxy triangle?)".into(),
+            ));
+        }
+
+        let mut report = pout.report.clone();
+        report.recovered_vertices += moved.vertices;
+        report.recovered_edges += moved.edges;
+        report.pinched = pinned.iter().filter(|&&p| p).count();
+        report.inside = hits
+            .iter()
+            .zip(&pinned)
+            .filter(|(h, &p)| !p && h.distance < 0.0)
+            .count();
+        report.inside_body = report.inside;
+        report.crossing_layer_edges = 0;
+        report.min_distance = hits
+            .iter()
+            .zip(&pinned)
+            .filter(|(_, &p)| !p)
+            .map(|(h, _)| h.distance)
+            .fold(f64::INFINITY, f64::min);
+        let s = stretch(&x, &self.springs);
+        report.stretch_p99 = percentile(&s, 99.0);
+        report.stretch_max = s.iter().copied().fold(0.0, f64::max);
+
+        ps.last = Some([at(&x), pout.vertices, pconformed, pout.velocities]);
+        let mut timings_ms = pout.timings_ms;
+        for (k, v) in timings_ms.iter_mut() {
+            match *k {
+                "recovery" => *v += t_rec,
+                "relax" => *v += t_relax,
+                "total" => *v = ms(t_total),
+                _ => {}
+            }
+        }
+        timings_ms.insert(timings_ms.len() - 1, ("wrap", t_wrap));
+        Ok((
+            DressOutput {
+                vertices: x,
+                velocities,
+                pinched: pinned,
+                timings_ms,
+                report,
+            },
+            conformed,
+        ))
+    }
+}
+
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}

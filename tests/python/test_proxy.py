@@ -1,0 +1,100 @@
+"""Large garments dressed through a simplified proxy and wrapped onto it (issue: benchmark
+suite, the 100k-vertex target). Judged by ``redress.quality`` (winding number, segment
+tests), not the core's counters, on the bundled garment subdivided once (7k vertices) with
+the proxy threshold lowered to it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import redress
+import trimesh
+from redress.cli import main
+from redress.errors import InvalidOptionError
+from redress.quality import figures
+
+DATA = Path(redress.__file__).parent / "data" / "female"
+PROXY = {"proxy_above": 5000, "proxy_vertices": 1800}
+
+
+@pytest.fixture(scope="module")
+def fine() -> tuple[np.ndarray, np.ndarray]:
+    g = redress.read_mesh(DATA / "female_sportsuit01.obj")
+    v, f = trimesh.remesh.subdivide(g.vertices, g.faces)
+    return np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64)
+
+
+@pytest.fixture(scope="module")
+def proxied(fine) -> redress.Binding:
+    return redress.bind(fine, DATA / "rest.obj", **PROXY)
+
+
+def _pose(name: str) -> tuple[np.ndarray, np.ndarray]:
+    return (redress.read_mesh(DATA / f"{name}.obj").vertices,
+            np.load(DATA / f"{name}_selfcontact.npy"))
+
+
+def test_issue_benchmark_suite_a_large_garment_is_dressed_through_its_proxy(
+        proxied, fine) -> None:
+    assert 1000 <= proxied.proxy_vertex_count <= 3000
+    itself = redress.bind(fine, DATA / "rest.obj", proxy_above=0)
+    assert itself.proxy_vertex_count == 0
+    for name in ("run01", "fight01"):
+        posed, mask = _pose(name)
+        r = proxied.dress(posed)
+        assert r.vertices.shape == fine[0].shape and "wrap" in r.timings_ms
+        f = figures(r, mask)
+        assert f["nan"] == 0 and f["inside"] == 0, f
+        assert f["crossing_edge_share"] <= 0.005, f
+        # The proxy holds its own edges, not the garment's that cross its triangles: alone
+        # the wrap leaves more stretch than the garment dressed itself (measured at this
+        # size: run01 0.234 against 0.103); relaxing the wrapped garment takes it back
+        # (0.130 with 6 iterations).
+        assert f["stretch_p99"] < 0.3, f
+        g = figures(itself.dress(posed), mask)
+        h = figures(proxied.dress(posed, wrap_relax_iterations=6), mask)
+        assert h["inside"] == 0 and h["crossing_edge_share"] <= 0.005, h
+        assert h["stretch_p99"] <= g["stretch_p99"] + 0.05, (h["stretch_p99"], g["stretch_p99"])
+
+
+def test_the_proxy_takes_a_warm_sequence(proxied) -> None:
+    rest = redress.read_mesh(DATA / "rest.obj").vertices
+    posed, mask = _pose("run01")
+    frames = [rest + (posed - rest) * t for t in (0.0, 0.5, 1.0)]
+    results = list(proxied.dress_sequence(frames))
+    assert len(results) == 3
+    last = figures(results[-1], mask)
+    assert last["inside"] == 0 and last["nan"] == 0, last
+    # The warm frames' smaller budgets leave the last frame within a few centimetres of a
+    # cold dress, as for a garment dressed itself (the bundled garment: 30 mm).
+    cold = proxied.dress(posed).vertices
+    assert np.abs(results[-1].vertices - cold).max() < 0.05
+
+
+def test_wrap_relaxation_lowers_the_stretch(proxied) -> None:
+    posed, mask = _pose("fight01")
+    base = figures(proxied.dress(posed), mask)["stretch_p99"]
+    relaxed = figures(proxied.dress(posed, wrap_relax_iterations=3), mask)
+    assert relaxed["inside"] == 0 and relaxed["stretch_p99"] < base, (relaxed, base)
+
+
+def test_bad_proxy_options_are_named(fine) -> None:
+    with pytest.raises(InvalidOptionError, match="proxy_vertices"):
+        redress.bind(fine, DATA / "rest.obj", proxy_above=10, proxy_vertices=50)
+    with pytest.raises(InvalidOptionError, match="proxy_above"):
+        redress.bind(fine, DATA / "rest.obj", proxy_above=-1)
+
+
+def test_cli_takes_the_proxy_options(tmp_path: Path, fine) -> None:
+    g = tmp_path / "fine.obj"
+    redress.write_mesh(g, redress.MeshData(vertices=fine[0], faces=fine[1]))
+    out, rep = tmp_path / "out.obj", tmp_path / "r.json"
+    args = ["dress", "--garment", str(g), "--body-rest", str(DATA / "rest.obj"),
+            "--body-posed", str(DATA / "run01.obj"), "--output", str(out), "--report", str(rep),
+            "--proxy-above", "5000", "--proxy-vertices", "1000"]
+    assert main(args) == 0
+    assert redress.read_mesh(out).vertices.shape == fine[0].shape
+    assert "wrap" in json.loads(rep.read_text())["timings_ms"]["core"]
