@@ -55,7 +55,7 @@ bench-batch: build
 bench-heldout: build
 	$(PY) bench/heldout.py
 
-# The 100k-vertex dress with its budget cut down stage by stage (shared assets only): bench/FLOOR.md.
+# The 100k-vertex dress through its proxy and dressed itself, budgets cut down (shared assets only): bench/FLOOR.md.
 bench-floor: build
 	$(PY) bench/floor.py
 

@@ -81,9 +81,10 @@ def peer_table(res: dict) -> str:
 
 def scaling_table(res: dict) -> str:
     sc = res["scaling"]
-    st = ("bind",) + STAGES
-    head = ("| series | garment vertices | body triangles | runs | " + " | ".join(st)
-            + " | peak RSS MB | peak − before bind MB |\n|" + " --- |" * (6 + len(st)))
+    st = ("bind",) + tuple(s for s in STAGES if s != "total") + ("wrap", "total")
+    head = ("| series | garment vertices | proxy vertices | body triangles | runs | "
+            + " | ".join(st) + " | stretch p99 | peak RSS MB | peak − before bind MB |\n|"
+            + " --- |" * (8 + len(st)))
     rows = [head]
     for key, label in (("garment_series", "garment"), ("body_series", "body")):
         for r in sc[key]:
@@ -91,18 +92,21 @@ def scaling_table(res: dict) -> str:
                 rows.append(f"| {label} L{r['level']} | error: {r['error'][:80]} |")
                 continue
             rows.append(f"| {label} L{r['level']} | {r['garment_vertices']} | "
+                        f"{r.get('proxy_vertices', 0) or '–'} | "
                         f"{r['body_triangles']} | {r['runs']} | "
-                        + " | ".join(_f(r["stages_ms"][s]["median"], 1) for s in st)
+                        + " | ".join(_f(r["stages_ms"].get(s, {}).get("median", 0.0), 1)
+                                     for s in st)
+                        + f" | {_f(r.get('stretch_p99', float('nan')), 3)}"
                         + f" | {_f(r['peak_rss_mb'], 0)} | {_f(r['peak_delta_mb'], 0)} |")
     ex = sc["exponents"]
     rows.append("")
     rows.append("Fitted exponent of time vs garment vertices (least squares on log–log): "
-                + ", ".join(f"{s} {ex[s]:.2f}" for s in st) + ".")
+                + ", ".join(f"{s} {ex[s]:.2f}" for s in st if s in ex) + ".")
     if sc.get("body_exponents"):
         bx = sc["body_exponents"]
         rows.append("")
         rows.append("Exponent vs body triangles (garment fixed): "
-                    + ", ".join(f"{s} {bx[s]:.2f}" for s in st) + ".")
+                    + ", ".join(f"{s} {bx[s]:.2f}" for s in st if s in bx) + ".")
     return "\n".join(rows) + "\n"
 
 
@@ -168,7 +172,11 @@ zone.
 
 Midpoint subdivision of `{res['scaling']['garment']}` (pose `{res['scaling']['pose']}`), all
 cores; the body series subdivides the rest and the posed body alike (the garment at its own
-size). Each size runs in its own subprocess; peak memory is that process's `VmHWM`.
+size). Each size runs in its own subprocess; peak memory is that process's `VmHWM`. Garments
+of more than 20,000 vertices are dressed through a proxy of about 3,000 (`redress.bind`'s
+`proxy_above` and `proxy_vertices`): the proxy gets the whole pipeline, the garment is wrapped
+onto it and recovered (`wrap`: the transfer; its recovery is in `recovery`). Stretch p99 is
+the core's count of the last run.
 
 {scaling_table(res)}
 ![scaling](scaling.png)

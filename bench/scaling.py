@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import BUNDLED, load, summary  # noqa: E402
 
-STAGES = ("bind", "conform", "position_adjust", "recovery", "drape", "relax", "total")
+STAGES = ("bind", "conform", "position_adjust", "recovery", "drape", "relax", "wrap", "total")
 
 
 def _status_kb(key: str) -> int:
@@ -54,13 +54,15 @@ def worker(path: str, runs: int, threads: int) -> dict:
         r = b.dress(pv, threads=threads)
         samples["bind"].append(bind_ms)
         for s in STAGES[1:]:
-            samples[s].append(float(r.timings_ms[s]))
+            samples[s].append(float(r.timings_ms.get(s, 0.0)))
     return {"garment_vertices": len(gv), "garment_triangles": len(gf),
             "body_triangles": len(bf), "runs": runs, "threads": threads,
             "stages_ms": {s: summary(v) for s, v in samples.items()},
             "rss_before_bind_mb": rss0 / 1024, "peak_rss_mb": _status_kb("VmHWM") / 1024,
             "peak_delta_mb": (_status_kb("VmHWM") - rss0) / 1024,
-            "inside": int(r.report.get("inside", -1))}
+            "inside": int(r.report.get("inside", -1)),
+            "stretch_p99": float(r.report.get("stretch_p99", float("nan"))),
+            "proxy_vertices": int(b.proxy_vertex_count)}
 
 
 def _run_size(tmp: Path, name: str, meshes: dict, runs: int, threads: int,
@@ -148,6 +150,10 @@ def plot(result: dict, path: Path) -> None:
         if key == "garment_series" and len(x) >= 2:
             ref = [rows[0]["stages_ms"]["total"]["median"] * (v / x[0]) for v in x]
             ax.loglog(x, ref, "k:", label="linear (slope 1)")
+            from redress.api import DEFAULT_PROXY_ABOVE
+
+            ax.axvline(DEFAULT_PROXY_ABOVE, color="grey", ls="--", lw=1,
+                       label="proxy above (dressed through it)")
         ax.set_xlabel(label)
         ax.set_ylabel("median time, ms")
         ax.grid(True, which="both", alpha=0.3)

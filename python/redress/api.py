@@ -30,6 +30,8 @@ MeshLike = Union[str, os.PathLike, MeshData, "trimesh.Trimesh", tuple]  # noqa: 
 
 _BIND_KEYS = {"anchor", "clearance", "repair", "repair_iterations", "threshold", "relax_iterations",
               "proxy_above", "proxy_vertices", "unit"}
+#: Garments with more vertices than this are dressed through a proxy (``proxy_above``).
+DEFAULT_PROXY_ABOVE: int = _core.PROXY_ABOVE
 #: Bind options that are also the binding's defaults for dressing.
 _SHARED_KEYS = {"clearance", "threshold", "relax_iterations"}
 

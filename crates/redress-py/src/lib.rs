@@ -849,6 +849,8 @@ fn drape<'py>(
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("CoreError", m.py().get_type::<CoreError>())?;
+    m.add("PROXY_ABOVE", core::bind::PROXY_ABOVE)?;
+    m.add("PROXY_VERTICES", core::bind::PROXY_VERTICES)?;
     m.add_class::<Binding>()?;
     m.add_function(wrap_pyfunction!(signed_distance, m)?)?;
     m.add_function(wrap_pyfunction!(check_handedness, m)?)?;
