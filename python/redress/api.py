@@ -214,8 +214,10 @@ class DressResult:
         Vertices pinched where the posed body overlaps itself (kept outside the part
         they are bound to, counted apart in ``report``).
     timings_ms : dict[str, float]
-        Milliseconds per stage (``conform``, ``position_adjust``, ``recovery``, ``drape``)
-        and ``total``, measured in-process.
+        Milliseconds per stage (``refit``, ``conform``, ``position_adjust``, ``recovery``,
+        ``drape``, ``relax``; through a proxy also ``wrap``, the transfer, with the proxy's
+        stages and the garment's own recovery and relaxation added to theirs) and
+        ``total``, measured in-process.
     report : dict
         Quality figures: ``inside`` (vertices inside the posed body, pinched excluded;
         over layers, inside the body or behind a layer), ``inside_body`` (the body alone),
@@ -476,6 +478,17 @@ class Binding:
         """Vertices of the proxy the garment is dressed through (0: dressed itself); see
         the ``proxy_above`` option of :func:`bind`."""
         return int(self._core.proxy_vertex_count)
+
+    @property
+    def proxy(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The proxy the garment is dressed through, or ``None``: the garment vertex of each
+        proxy vertex ``(p,) int64`` and the proxy's triangles ``(q, 3) int64`` over those
+        ``p`` vertices (``rest_vertices[ids]`` with these faces is the proxy as given)."""
+        out = self._core.proxy
+        if out is None:
+            return None
+        ids, faces = out
+        return (ids if self._weld is None else self._weld.first[ids]), faces
 
     @property
     def anchors(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -40,8 +40,11 @@ def _pose(name: str) -> tuple[np.ndarray, np.ndarray]:
 def test_issue_benchmark_suite_a_large_garment_is_dressed_through_its_proxy(
         proxied, fine) -> None:
     assert 1000 <= proxied.proxy_vertex_count <= 3000
+    ids, faces = proxied.proxy
+    assert len(ids) == proxied.proxy_vertex_count and len(np.unique(ids)) == len(ids)
+    assert ids.max() < len(fine[0]) and faces.max() < len(ids) and faces.min() >= 0
     itself = redress.bind(fine, DATA / "rest.obj", proxy_above=0)
-    assert itself.proxy_vertex_count == 0
+    assert itself.proxy_vertex_count == 0 and itself.proxy is None
     for name in ("run01", "fight01"):
         posed, mask = _pose(name)
         r = proxied.dress(posed)

@@ -28,7 +28,8 @@ pub struct Proxy {
 }
 
 /// Each garment vertex `x` `(n, 3)` on the proxy `surface`: its closest proxy point among
-/// the triangles around `near[i]` (its [`nearest_proxy_vertex`]) and their neighbours.
+/// the triangles around `near[i]` (its [`nearest_proxy_vertex`]) and their neighbours, or on
+/// the whole proxy where `near[i]` is `u32::MAX`.
 /// The closest point on the whole proxy can be on another part of the garment where two
 /// parts nearly touch (a sleeve on the torso under the arm, the legs at the crotch): the
 /// simplified surface moves by more than the gap, and such a vertex then follows the
@@ -67,7 +68,8 @@ pub fn wrap_map(surface: &Surface, x: &[DVec3], near: &[u32]) -> Vec<Anchor> {
 /// For every garment vertex `(n,)` of `x` `(n, 3)`, the proxy vertex (index into
 /// `proxy_vertices`, the garment vertex of each proxy vertex) nearest along the garment's
 /// `edges`: a multi-source Dijkstra over the garment mesh. A vertex of a piece that holds
-/// no proxy vertex gets 0 (then any proxy triangle may take it).
+/// no proxy vertex (one the simplifier took away whole) gets `u32::MAX`: then any proxy
+/// triangle may take it.
 pub fn nearest_proxy_vertex(x: &[DVec3], edges: &[[u32; 2]], proxy_vertices: &[u32]) -> Vec<u32> {
     use std::cmp::Reverse;
     use std::collections::BinaryHeap;
@@ -98,9 +100,7 @@ pub fn nearest_proxy_vertex(x: &[DVec3], edges: &[[u32; 2]], proxy_vertices: &[u
             }
         }
     }
-    src.iter()
-        .map(|&s| if s == u32::MAX { 0 } else { s })
-        .collect()
+    src
 }
 
 /// An `f64` ordered for the heap (distances are finite and non-negative).
@@ -258,5 +258,19 @@ mod tests {
             plain.iter().all(|a| a.tri >= half),
             "the closest point is the upper sheet's"
         );
+    }
+
+    #[test]
+    fn a_piece_without_proxy_vertices_is_wrapped_on_the_whole_proxy() {
+        let s = Surface::new(patch());
+        // Two points joined by an edge, no proxy vertex among them.
+        let x = vec![DVec3::new(0.5, 0.5, 0.4), DVec3::new(0.52, 0.5, 0.4)];
+        let near = nearest_proxy_vertex(&x, &[[0, 1]], &[]);
+        assert_eq!(near, vec![u32::MAX; 2]);
+        let w = wrap_map(&s, &x, &near);
+        let plain = crate::bind::distance_map(&s, &x, crate::bind::AnchorRule::Surface);
+        for (a, b) in w.iter().zip(&plain) {
+            assert_eq!(a.tri, b.tri);
+        }
     }
 }
