@@ -65,7 +65,9 @@ impl Binding {
     /// Keep the wrapped garment `x` `(n, 3)` outside `body` (posed): push every vertex
     /// within the clearance out (a pinched one to its pin point, `pinned` set), then, with
     /// the edge recovery, push the edges whose chords pass through the body and recover the
-    /// vertices those pushes moved, a few times. Returns the exact hits of the final `x`.
+    /// vertices those pushes moved, a few times. Returns the hits of the final `x`: exact,
+    /// but for a vertex the first vertex recovery pushed and nothing moved since, whose
+    /// distance is the clearance (it was checked to land outside).
     pub(crate) fn recover_wrapped(
         &self,
         body: &Surface,
@@ -81,7 +83,10 @@ impl Binding {
         let found = col.hits(x, hints, opt.clearance);
         let (c, hits) = recover_vertices_from(col, x, hints, pinned, opt.clearance, &pin, found);
         count.vertices += c.vertices;
-        let mut hits = moved_searched_again(col, x, hints, &searched, hits);
+        // A pushed vertex's hit keeps the clearance as its distance, a bound the push checked
+        // (it is outside): not searched again here (11 ms of a 220 ms dress at 110k
+        // vertices), only after an edge push moves it.
+        let mut hits = hits;
         if !opt.edge_recovery {
             return (hits, count);
         }
