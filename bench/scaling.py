@@ -85,7 +85,8 @@ def _run_size(tmp: Path, name: str, meshes: dict, runs: int, threads: int,
 
 def fit_exponent(sizes: list[float], times: list[float]) -> float:
     """Least-squares slope of log(time) against log(size)."""
-    x, y = np.log(np.asarray(sizes, float)), np.log(np.asarray(times, float))
+    with np.errstate(divide="ignore"):  # a stage a size does not run (0 ms) is left out
+        x, y = np.log(np.asarray(sizes, float)), np.log(np.asarray(times, float))
     ok = np.isfinite(x) & np.isfinite(y)
     return float(np.polyfit(x[ok], y[ok], 1)[0]) if ok.sum() >= 2 else float("nan")
 
