@@ -268,10 +268,15 @@ impl Binding {
     /// recovery ([`Binding::recover_wrapped`]), the one every dress ends with, so that
     /// dressing the rest pose leaves it where it is bound.
     fn new_with_proxy(garment: TriMesh, body: TriMesh, options: BindOptions) -> Result<Self> {
-        let pm = proxy_mesh(&garment, options.proxy_vertices)?;
         let proxy_options = BindOptions {
             proxy_above: 0,
             ..options
+        };
+        let pm = match proxy_mesh(&garment, options.proxy_vertices) {
+            Ok(pm) if pm.vertices.len() <= MAX_PROXY_SHARE * options.proxy_vertices => pm,
+            // A garment the simplifier cannot reduce (a soup of separate triangles, pieces
+            // too small to collapse) is dressed itself: its proxy would cost as much.
+            _ => return Self::new_layered_from(garment, None, body, Vec::new(), proxy_options),
         };
         let proxy = Self::new(pm.mesh.clone(), body.clone(), proxy_options)?;
         let mut surface = Surface::new(pm.mesh);
@@ -469,6 +474,10 @@ impl Binding {
         self.rest.is_empty()
     }
 }
+
+/// A proxy more than this many times `proxy_vertices` means the simplifier could not
+/// reduce the garment (see `Binding::new_with_proxy`).
+const MAX_PROXY_SHARE: usize = 2;
 
 /// The smallest proxy accepted: under it a proxy cannot follow a body's limbs.
 pub const MIN_PROXY_VERTICES: usize = 100;

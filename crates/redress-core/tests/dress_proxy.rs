@@ -154,3 +154,43 @@ fn a_garment_at_or_under_proxy_above_is_dressed_itself() {
     let b = Binding::new(garment, body, BindOptions::default()).unwrap();
     assert!(b.proxy.is_none());
 }
+
+#[test]
+fn a_garment_the_simplifier_cannot_reduce_is_dressed_itself() {
+    // 400 separate small triangles around the tube (1,200 vertices, no two sharing one).
+    let body = bent_tube(0.05, 0.3, 0.2, 24, 16);
+    let mut positions = Vec::new();
+    let mut faces = Vec::new();
+    for k in 0..400u32 {
+        let (t, a) = (
+            (k / 20) as f64 / 20.0,
+            (k % 20) as f64 / 20.0 * std::f64::consts::TAU,
+        );
+        let at = |dt: f64, da: f64| {
+            let (t, a) = (t + dt, a + da);
+            let c = DVec3::new(0.3 * (1.0 - (0.2 * t).cos()), 0.3 * (0.2 * t).sin(), 0.0);
+            let tang = DVec3::new((0.2 * t).sin(), (0.2 * t).cos(), 0.0);
+            let n1 = DVec3::new((0.2 * t).cos(), -(0.2 * t).sin(), 0.0);
+            c + (n1 * a.cos() + tang.cross(n1) * a.sin()) * 0.056
+        };
+        let i = positions.len() as u32;
+        positions.extend([at(0.0, 0.0), at(0.02, 0.0), at(0.0, 0.1)]);
+        faces.push([i, i + 1, i + 2]);
+    }
+    let garment = redress_core::TriMesh::new(positions, faces, "soup").unwrap();
+    let opt = BindOptions {
+        proxy_above: 500,
+        proxy_vertices: 100,
+        ..Default::default()
+    };
+    let b = Binding::new(garment, body, opt).expect("binds");
+    assert!(b.proxy.is_none());
+    let out = b
+        .dress(
+            &b.body.mesh.positions.clone(),
+            &DressOptions::default(),
+            &mut b.state(),
+        )
+        .unwrap();
+    assert_eq!(out.report.inside, 0);
+}
