@@ -511,26 +511,11 @@ impl Binding {
         } else {
             None
         };
-        report.pinched = pinned.iter().filter(|&&p| p).count();
-        report.inside = hits
-            .iter()
-            .zip(&pinned)
-            .filter(|(h, &p)| !p && h.distance < 0.0)
-            .count();
-        report.inside_body = report.inside;
+        closing_figures(&mut report, &hits, &pinned, &x, &self.springs);
         if let Some((inside, crossing)) = layered {
             report.inside_body = inside;
             report.crossing_layer_edges = crossing;
         }
-        report.min_distance = hits
-            .iter()
-            .zip(&pinned)
-            .filter(|(_, &p)| !p)
-            .map(|(h, _)| h.distance)
-            .fold(f64::INFINITY, f64::min);
-        let s = stretch(&x, &self.springs);
-        report.stretch_p99 = percentile(&s, 99.0);
-        report.stretch_max = s.iter().copied().fold(0.0, f64::max);
         let timings_ms = vec![
             ("refit", t_refit),
             ("conform", t_conform),
@@ -1164,7 +1149,35 @@ fn layer_figures(
     (inside, crossing)
 }
 
-fn ms(t: Instant) -> f64 {
+/// The report's figures of the dressed `x` `(n, 3)` from its final `hits` `(n,)`:
+/// pinched and inside vertices (`inside_body` the same; a layered dress sets its own after),
+/// the smallest distance of a free vertex, and the stretch of `springs` (p99, largest).
+pub(crate) fn closing_figures(
+    report: &mut DressReport,
+    hits: &[SignedHit],
+    pinned: &[bool],
+    x: &[DVec3],
+    springs: &crate::position_adjust::Springs,
+) {
+    report.pinched = pinned.iter().filter(|&&p| p).count();
+    report.inside = hits
+        .iter()
+        .zip(pinned)
+        .filter(|(h, &p)| !p && h.distance < 0.0)
+        .count();
+    report.inside_body = report.inside;
+    report.min_distance = hits
+        .iter()
+        .zip(pinned)
+        .filter(|(_, &p)| !p)
+        .map(|(h, _)| h.distance)
+        .fold(f64::INFINITY, f64::min);
+    let s = stretch(x, springs);
+    report.stretch_p99 = percentile(&s, 99.0);
+    report.stretch_max = s.iter().copied().fold(0.0, f64::max);
+}
+
+pub(crate) fn ms(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
 }
 

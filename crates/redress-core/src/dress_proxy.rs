@@ -11,13 +11,13 @@ use crate::bind::Binding;
 use crate::collider::Colliders;
 use crate::conform::pin_point;
 use crate::dress::{
-    edges_at_moved, moved_searched_again, DressOptions, DressOutput, DressState, WarmStart,
+    closing_figures, edges_at_moved, moved_searched_again, ms, DressOptions, DressOutput,
+    DressState, WarmStart,
 };
 use crate::error::{Error, Result};
 use crate::position_adjust::{collision_planes, plane_within_reach, Plane};
 use crate::recover::{recover_edge_list, recover_vertices_from};
 use crate::strain_relax::{Acceleration, Inertia, RelaxModel, ANDERSON_DEPTH};
-use crate::stretch::{percentile, stretch};
 use crate::surface::{SignedHit, Surface};
 use crate::wrap::{wrapped, wrapped_velocities, Proxy};
 use glam::DVec3;
@@ -241,23 +241,8 @@ impl Binding {
         let mut report = pout.report.clone();
         report.recovered_vertices += moved.vertices;
         report.recovered_edges += moved.edges;
-        report.pinched = pinned.iter().filter(|&&p| p).count();
-        report.inside = hits
-            .iter()
-            .zip(&pinned)
-            .filter(|(h, &p)| !p && h.distance < 0.0)
-            .count();
-        report.inside_body = report.inside;
+        closing_figures(&mut report, &hits, &pinned, &x, &self.springs);
         report.crossing_layer_edges = 0;
-        report.min_distance = hits
-            .iter()
-            .zip(&pinned)
-            .filter(|(_, &p)| !p)
-            .map(|(h, _)| h.distance)
-            .fold(f64::INFINITY, f64::min);
-        let s = stretch(&x, &self.springs);
-        report.stretch_p99 = percentile(&s, 99.0);
-        report.stretch_max = s.iter().copied().fold(0.0, f64::max);
 
         ps.last = Some([at(&x), pout.vertices, pconformed, pout.velocities]);
         let mut timings_ms = pout.timings_ms;
@@ -281,8 +266,4 @@ impl Binding {
             conformed,
         ))
     }
-}
-
-fn ms(t: Instant) -> f64 {
-    t.elapsed().as_secs_f64() * 1e3
 }
