@@ -514,7 +514,10 @@ class Binding:
         are shortened at the end, within what keeps the garment out of the body; default
         0.2, 0 = off) and ``cap_passes`` (default 50), ``cusp_steps`` (single garments:
         steps smoothing the sharpest folds before the closing recovery, default 6; 0 = off),
-        ``fabric``
+        ``wrap_relax_iterations`` (a garment bound through a proxy, see :func:`bind`: strain
+        relaxation of the wrapped garment itself before its recovery, default 0; 3 takes a
+        110k-vertex garment's stretch p99 from 0.231 to 0.187 in run01 for 219 → 376 ms),
+        every other option going to the proxy's dress, ``fabric``
         ('woven' | 'stretchy'), drape parameters (``dt``, ``density``,
         ``stretch_stiffness``, ``shear_stiffness``, ``bend_stiffness``, ``damping``,
         ``gravity``, ``friction``, ``cg_iterations``, ``cg_tolerance``, ``strain_passes``,
