@@ -2,7 +2,9 @@
 //!
 //! The pipeline follows Zhong, "Fast Virtual Garment Dressing on Posed Human Model" (2008):
 //! [`bind`] (rest repair + distance map) → [`conform`] → [`position_adjust`] ⇄
-//! [`recover`] → [`drape`] → [`strain_relax`]. Every length is in metres; arrays of points are `(n, 3)`
+//! [`recover`] → [`drape`] → [`strain_relax`]. A garment above
+//! [`bind::BindOptions::proxy_above`] vertices is dressed through a simplified proxy
+//! ([`proxy_mesh`]) and wrapped onto it ([`wrap`], [`dress_proxy`]). Every length is in metres; arrays of points are `(n, 3)`
 //! as `Vec<DVec3>`; triangles are `(m, 3)` 0-based vertex indices, counter-clockwise seen
 //! from outside.
 #![warn(missing_docs)]
