@@ -52,7 +52,7 @@ impl ProxyState {
     }
 }
 
-/// What [`Binding::recover_wrapped`] moved.
+/// What the wrapped garment's recovery (`Binding::recover_wrapped`) moved.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct WrapRecovery {
     /// Vertex pushes.
