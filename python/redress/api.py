@@ -681,7 +681,7 @@ def bind(garment: MeshLike, body_rest: MeshLike, **options: Any) -> Binding:
         (default 40: the strain relaxation the rest fit is settled with; given here, it is
         also the binding's default for :meth:`Binding.dress`, whose own default is 25),
         ``proxy_above`` (default 20000; 0 = never) and ``proxy_vertices`` (default 3000):
-        a garment with more vertices than ``proxy_above`` (and no layer under it) is
+        a garment with more vertices than ``proxy_above`` (not in :func:`bind_layers`) is
         dressed through a proxy — the garment simplified to about ``proxy_vertices``
         vertices (meshoptimizer), which gets the whole pipeline — and wrapped onto it
         (each vertex follows the proxy triangle under it, offset in its local frame), then

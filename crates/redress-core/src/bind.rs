@@ -56,7 +56,7 @@ pub struct BindOptions {
     pub relax_iterations: usize,
     /// Garments with more vertices than this are dressed through a proxy of about
     /// `proxy_vertices` vertices and wrapped onto it ([`crate::wrap`]); 0 = never. Not
-    /// over layers.
+    /// over layers, nor from given start positions (a layer pressed under another).
     pub proxy_above: usize,
     /// Vertices of the proxy (see `proxy_above`).
     pub proxy_vertices: usize,
