@@ -686,6 +686,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
+    from .api import DEFAULT_PROXY_ABOVE
     from .inspect_file import inspect_file
 
     for path in args.files:
@@ -705,6 +706,9 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
             print(f"  size {' x '.join(f'{x:.4g}' for x in m['size'])} (file units): "
                   f"{h['m']:.3g} m tall if in metres, {h['cm']:.3g} m if in centimetres, "
                   f"{h['mm']:.3g} m if in millimetres")
+            if m["proxy"]:
+                print(f"  as a garment: over {DEFAULT_PROXY_ABOVE} vertices, dressed through a "
+                      "simplified proxy and wrapped onto it (--proxy-above 0 to dress it itself)")
         a = info.get("animation")
         if a and "animations" in a:
             names = ", ".join(repr(s["name"]) for s in a["skinned_meshes"])

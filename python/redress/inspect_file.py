@@ -20,7 +20,7 @@ __all__ = ["inspect_file"]
 
 
 def _mesh_facts(path: Path) -> dict[str, Any]:
-    from .api import UNITS, _open_edge_count, signed_volume
+    from .api import DEFAULT_PROXY_ABOVE, UNITS, _open_edge_count, signed_volume
     from .io.mesh import read_mesh
     from .layers import connected_pieces
 
@@ -32,6 +32,8 @@ def _mesh_facts(path: Path) -> dict[str, Any]:
         "uvs": bool(m.has_uv), "pieces": int(connected_pieces(m.faces, len(m.vertices)).max() + 1),
         "open_edges": open_edges, "size": [float(x) for x in size],
         "height_if": {u: float(size.max() * UNITS[u]) for u in ("m", "cm", "mm", "dm", "in")},
+        # As a single garment (before seams are welded): dressed through a proxy by default.
+        "proxy": bool(len(m.vertices) > DEFAULT_PROXY_ABOVE),
     }
     if open_edges == 0:
         vol = signed_volume(m.vertices, m.faces)

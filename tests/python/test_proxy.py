@@ -101,3 +101,14 @@ def test_cli_takes_the_proxy_options(tmp_path: Path, fine) -> None:
     assert main(args) == 0
     assert redress.read_mesh(out).vertices.shape == fine[0].shape
     assert "wrap" in json.loads(rep.read_text())["timings_ms"]["core"]
+
+
+def test_inspect_says_a_large_garment_is_dressed_through_a_proxy(tmp_path: Path, fine,
+                                                                  capsys) -> None:
+    g = tmp_path / "fine.obj"
+    v, f = trimesh.remesh.subdivide(*fine)  # 28k vertices, over the default threshold
+    redress.write_mesh(g, redress.MeshData(vertices=np.asarray(v), faces=np.asarray(f)))
+    assert main(["inspect", str(g), str(DATA / "female_sportsuit01.obj")]) == 0
+    out = capsys.readouterr().out
+    assert out.count("dressed through a simplified proxy") == 1
+
