@@ -118,7 +118,7 @@ impl Binding {
     /// triangles in every direction; one closest-point search of the garment gives the
     /// half-spaces (each edge middle gets the half-space halfway between its ends', no
     /// search of its own), the recovery after it takes out what the relaxation left inside.
-    fn relax_wrapped(
+    pub(crate) fn relax_wrapped(
         &self,
         body: &Surface,
         x: &mut [DVec3],
