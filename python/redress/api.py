@@ -516,7 +516,7 @@ class Binding:
         steps smoothing the sharpest folds before the closing recovery, default 6; 0 = off),
         ``wrap_relax_iterations`` (a garment bound through a proxy, see :func:`bind`: strain
         relaxation of the wrapped garment itself before its recovery, default 0; 3 takes a
-        110k-vertex garment's stretch p99 from 0.23 to 0.19 in run01 for about 230 → 377 ms),
+        110k-vertex garment's stretch p99 from 0.215 to 0.167 in run01 for 239 → 413 ms),
         every other option going to the proxy's dress, ``fabric``
         ('woven' | 'stretchy'), drape parameters (``dt``, ``density``,
         ``stretch_stiffness``, ``shear_stiffness``, ``bend_stiffness``, ``damping``,
