@@ -112,6 +112,26 @@ pub struct RepairReport {
     pub iterations: usize,
 }
 
+impl RepairReport {
+    /// Record how far `now` `(n, 3)` moved from `from` `(n, 3)`: the vertices moved by more
+    /// than 0.01 mm, their mean move and the largest.
+    fn record_moves(&mut self, now: &[DVec3], from: &[DVec3]) {
+        let moves: Vec<f64> = now
+            .iter()
+            .zip(from)
+            .map(|(a, b)| (*a - *b).length())
+            .collect();
+        let moved: Vec<f64> = moves.iter().copied().filter(|&d| d > 1e-5).collect();
+        self.moved = moved.len();
+        self.mean_move = if moved.is_empty() {
+            0.0
+        } else {
+            moved.iter().sum::<f64>() / moved.len() as f64
+        };
+        self.max_move = moves.iter().copied().fold(0.0, f64::max);
+    }
+}
+
 /// A garment bound to a rest body: the model that every pose is dressed from.
 #[derive(Debug, Clone)]
 pub struct Binding {
@@ -334,7 +354,7 @@ impl Binding {
             let mut x = b.bound.clone();
             let mut hints = b.first_hints();
             let mut pinned = vec![false; n];
-            let body = b.body.clone();
+            let body = &b.body;
             // The rest fit relaxed as the wrapped garment itself (once per garment, so with the
             // rest fit's iterations): measured at 110k vertices, stretch p99 0.228 → 0.215
             // (run01) and 0.433 → 0.408 (fight02) in every dress after, bind 1.5 → 3.6 s.
@@ -343,9 +363,9 @@ impl Binding {
                     wrap_relax_iterations: options.relax_iterations,
                     ..opt.clone()
                 };
-                b.relax_wrapped(&body, &mut x, &mut hints, &pinned, &settle, &mut None)?;
+                b.relax_wrapped(body, &mut x, &mut hints, &pinned, &settle, &mut None)?;
             }
-            let (hits, _) = b.recover_wrapped(&body, &mut x, &mut hints, &mut pinned, &opt);
+            let (hits, _) = b.recover_wrapped(body, &mut x, &mut hints, &mut pinned, &opt);
             b.repair.inside_after = hits
                 .iter()
                 .zip(&pinned)
@@ -358,20 +378,7 @@ impl Binding {
                 *w = w.max(l);
             }
         }
-        let moves: Vec<f64> = b
-            .bound
-            .iter()
-            .zip(&b.rest)
-            .map(|(a, r)| (*a - *r).length())
-            .collect();
-        let moved: Vec<f64> = moves.iter().copied().filter(|&d| d > 1e-5).collect();
-        b.repair.moved = moved.len();
-        b.repair.mean_move = if moved.is_empty() {
-            0.0
-        } else {
-            moved.iter().sum::<f64>() / moved.len() as f64
-        };
-        b.repair.max_move = moves.iter().copied().fold(0.0, f64::max);
+        b.repair.record_moves(&b.bound, &b.rest);
         b.facing = crate::untangle::facing(&b.bound, &b.faces, &b.anchor_normals());
         let wrap = wrap_map(&surface, &b.bound, &near);
         b.proxy = Some(Box::new(Proxy {
@@ -446,19 +453,7 @@ impl Binding {
         if !self.layers.is_empty() && out.report.inside > 0 {
             out.report.inside = self.out_of_all(&mut out.vertices, &mut state.hints);
         }
-        let moves = out
-            .vertices
-            .iter()
-            .zip(&self.rest)
-            .map(|(a, b)| (*a - *b).length());
-        let moved: Vec<f64> = moves.clone().filter(|&d| d > 1e-5).collect();
-        self.repair.moved = moved.len();
-        self.repair.mean_move = if moved.is_empty() {
-            0.0
-        } else {
-            moved.iter().sum::<f64>() / moved.len() as f64
-        };
-        self.repair.max_move = moves.fold(0.0, f64::max);
+        self.repair.record_moves(&out.vertices, &self.rest);
         self.repair.inside_after = out.report.inside;
         self.bound = out.vertices;
         self.anchors = distance_map(
@@ -682,15 +677,7 @@ fn repair_rest(
     }
     let hits = col.hits(&x, &mut hints, 0.0);
     report.inside_after = hits.iter().filter(|h| h.distance < 0.0).count();
-    let moves: Vec<f64> = x.iter().zip(x0).map(|(a, b)| (*a - *b).length()).collect();
-    let moved: Vec<f64> = moves.iter().copied().filter(|&d| d > 1e-5).collect();
-    report.moved = moved.len();
-    report.mean_move = if moved.is_empty() {
-        0.0
-    } else {
-        moved.iter().sum::<f64>() / moved.len() as f64
-    };
-    report.max_move = moves.iter().copied().fold(0.0, f64::max);
+    report.record_moves(&x, x0);
     (x, report)
 }
 

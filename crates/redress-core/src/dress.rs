@@ -9,7 +9,8 @@ use crate::drape::{drape_in, DrapeModel, DrapeOptions, DrapeReport};
 use crate::dress_proxy::ProxyState;
 use crate::error::{Error, Result};
 use crate::position_adjust::{
-    collision_planes, plane_within_reach, position_adjust_in_order, AdjustOptions, Plane,
+    collision_planes, halfway_plane, plane_within_reach, position_adjust_in_order, AdjustOptions,
+    Plane,
 };
 use crate::recover::{
     recover_edge_list, recover_edges, recover_layer_edge_list, recover_layer_edges,
@@ -667,14 +668,7 @@ pub(crate) fn relax_in_planes(
             if hi.distance + hj.distance > len + 4.0 * opt.clearance {
                 // Too far from the body for the middle to reach it: the half-space halfway
                 // between the two ends' will do.
-                let normal = (hi.normal + hj.normal).try_normalize()?;
-                let point = 0.5 * (hi.hit.point + hj.hit.point);
-                return plane_within_reach(
-                    hi.distance.min(hj.distance),
-                    point,
-                    normal,
-                    opt.edge_clearance(),
-                );
+                return halfway_plane(hi, hj, opt.edge_clearance());
             }
             let h = col.closest(
                 0.5 * (x[i] + x[j]),

@@ -15,7 +15,7 @@ use crate::dress::{
     DressState, WarmStart,
 };
 use crate::error::{Error, Result};
-use crate::position_adjust::{collision_planes, plane_within_reach, Plane};
+use crate::position_adjust::{collision_planes, halfway_plane, Plane};
 use crate::recover::{recover_edge_list, recover_vertices_from};
 use crate::strain_relax::{Acceleration, Inertia, RelaxModel, ANDERSON_DEPTH};
 use crate::surface::{SignedHit, Surface};
@@ -79,17 +79,17 @@ impl Binding {
         let col = Colliders::body(body);
         let pin = |i: usize| pin_point(body, &self.anchors[i], opt.rotation, opt.clearance);
         let mut count = WrapRecovery::default();
-        let mut searched = x.to_vec();
         let found = col.hits(x, hints, opt.clearance);
-        let (c, hits) = recover_vertices_from(col, x, hints, pinned, opt.clearance, &pin, found);
-        count.vertices += c.vertices;
         // A pushed vertex's hit keeps the clearance as its distance, a bound the push checked
         // (it is outside): not searched again here (11 ms of a 220 ms dress at 110k
         // vertices), only after an edge push moves it.
-        let mut hits = hits;
+        let (c, mut hits) =
+            recover_vertices_from(col, x, hints, pinned, opt.clearance, &pin, found);
+        count.vertices += c.vertices;
         if !opt.edge_recovery {
             return (hits, count);
         }
+        let mut searched = x.to_vec();
         // The first sweep tests every edge that could reach the body; the later ones only
         // the edges at vertices the last sweep and its recovery moved.
         let mut list = self.working.edges.clone();
@@ -140,18 +140,11 @@ impl Binding {
             .edges
             .par_iter()
             .map(|e| {
-                let (hi, hj) = (&hits[e[0] as usize], &hits[e[1] as usize]);
-                if pinned[e[0] as usize] || pinned[e[1] as usize] {
+                let (i, j) = (e[0] as usize, e[1] as usize);
+                if pinned[i] || pinned[j] {
                     return None;
                 }
-                let normal = (hi.normal + hj.normal).try_normalize()?;
-                let point = 0.5 * (hi.hit.point + hj.hit.point);
-                plane_within_reach(
-                    hi.distance.min(hj.distance),
-                    point,
-                    normal,
-                    opt.edge_clearance(),
-                )
+                halfway_plane(&hits[i], &hits[j], opt.edge_clearance())
             })
             .collect();
         let band = (1.0 - opt.compression, 1.0 + opt.threshold);
@@ -242,7 +235,6 @@ impl Binding {
         report.recovered_vertices += moved.vertices;
         report.recovered_edges += moved.edges;
         closing_figures(&mut report, &hits, &pinned, &x, &self.springs);
-        report.crossing_layer_edges = 0;
 
         ps.last = Some([at(&x), pout.vertices, pconformed, pout.velocities]);
         let mut timings_ms = pout.timings_ms;

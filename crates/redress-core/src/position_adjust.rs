@@ -112,6 +112,15 @@ pub fn plane_within_reach(
     })
 }
 
+/// The half-space halfway between those of an edge's two ends `a` and `b` (mean normal
+/// through the middle of their closest points, within reach of the nearer end), kept
+/// `clearance` out: an edge middle's half-space without a search of its own.
+pub fn halfway_plane(a: &SignedHit, b: &SignedHit, clearance: f64) -> Option<Plane> {
+    let normal = (a.normal + b.normal).try_normalize()?;
+    let point = 0.5 * (a.hit.point + b.hit.point);
+    plane_within_reach(a.distance.min(b.distance), point, normal, clearance)
+}
+
 /// Adjust `x` `(n, 3)` in place. `weight` `(n,)` is each vertex's share of a correction
 /// (inverse mass; 0 = pinned).
 pub fn position_adjust(
