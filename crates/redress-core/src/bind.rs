@@ -8,6 +8,7 @@ use crate::mesh::{edge_lengths, unique_edges, validate, vertex_adjacency, TriMes
 use crate::position_adjust::{position_adjust, AdjustOptions, Springs};
 use crate::proxy_mesh::proxy_mesh;
 use crate::recover::{recover_layer_edges, recover_vertices_in};
+use crate::search_order::{edges_in_order, morton_order};
 use crate::strain_relax::{Acceleration, CHEBYSHEV_RHO};
 use crate::surface::Surface;
 use crate::wrap::{nearest_proxy_vertex, wrap_map, wrapped, Proxy};
@@ -381,11 +382,14 @@ impl Binding {
         b.repair.record_moves(&b.bound, &b.rest);
         b.facing = crate::untangle::facing(&b.bound, &b.faces, &b.anchor_normals());
         let wrap = wrap_map(&surface, &b.bound, &near);
+        let order = morton_order(&b.bound);
         b.proxy = Some(Box::new(Proxy {
             binding: proxy,
             vertices: pm.vertices,
             surface,
             wrap,
+            edges: edges_in_order(&b.working.edges, &order),
+            order,
         }));
         Ok(b)
     }

@@ -702,15 +702,43 @@ pub(crate) fn moved_searched_again(
     mut hits: Vec<SignedHit>,
 ) -> Vec<SignedHit> {
     let moved: Vec<usize> = (0..x.len()).filter(|&i| x[i] != searched[i]).collect();
-    let found: Vec<SignedHit> = moved
+    searched_again_at(col, x, hints, &mut hits, &moved);
+    hits
+}
+
+/// Search the body again at the vertices `at` of `x` (`hits` and `hints` `(n,)` updated).
+pub(crate) fn searched_again_at(
+    col: Colliders<'_>,
+    x: &[DVec3],
+    hints: &mut [u32],
+    hits: &mut [SignedHit],
+    at: &[usize],
+) {
+    let found: Vec<SignedHit> = at
         .par_iter()
         .map(|&i| col.body.signed_closest(x[i], Some(hints[i])))
         .collect();
-    for (&i, h) in moved.iter().zip(found) {
+    for (&i, h) in at.iter().zip(found) {
         hints[i] = h.hit.tri;
         hits[i] = h;
     }
-    hits
+}
+
+/// The edges at the vertices `at` (sorted), each once: `adjacency` is the garment's
+/// (offsets, neighbours) ([`crate::mesh::vertex_adjacency`]).
+pub(crate) fn edges_at(adjacency: &(Vec<u32>, Vec<u32>), at: &[usize]) -> Vec<[u32; 2]> {
+    let (offsets, neighbours) = adjacency;
+    let mut out = Vec::new();
+    for &v in at {
+        let row = &neighbours[offsets[v] as usize..offsets[v + 1] as usize];
+        for &w in row {
+            // An edge between two of them comes once, from its lower end.
+            if (w as usize) > v || at.binary_search(&(w as usize)).is_err() {
+                out.push([v as u32, w]);
+            }
+        }
+    }
+    out
 }
 
 /// Extra pushes for the edges still crossing the body after the rounds.
@@ -1285,4 +1313,32 @@ pub(crate) fn edges_at_moved(edges: &[[u32; 2]], x: &[DVec3], before: &[DVec3]) 
         .filter(|e| e.iter().any(|&v| x[v as usize] != before[v as usize]))
         .copied()
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::edges_at;
+    use crate::mesh::{unique_edges, vertex_adjacency};
+
+    #[test]
+    fn edges_at_some_vertices_are_those_of_a_loop_over_every_edge() {
+        // Two triangles sharing an edge, and a fan around vertex 0.
+        let faces = [[0, 1, 2], [0, 2, 3], [0, 3, 4], [4, 3, 5]];
+        let edges = unique_edges(&faces);
+        let adjacency = vertex_adjacency(6, &edges);
+        for at in [vec![], vec![0], vec![2, 3], vec![0, 3, 5], (0..6).collect()] {
+            let mut got: Vec<[u32; 2]> = edges_at(&adjacency, &at)
+                .into_iter()
+                .map(|[a, b]| [a.min(b), a.max(b)])
+                .collect();
+            got.sort_unstable();
+            let mut want: Vec<[u32; 2]> = edges
+                .iter()
+                .filter(|e| e.iter().any(|&v| at.contains(&(v as usize))))
+                .map(|&[a, b]| [a.min(b), a.max(b)])
+                .collect();
+            want.sort_unstable();
+            assert_eq!(got, want, "at {at:?}");
+        }
+    }
 }

@@ -11,12 +11,14 @@ use crate::bind::Binding;
 use crate::collider::Colliders;
 use crate::conform::pin_point;
 use crate::dress::{
-    closing_figures, edges_at_moved, moved_searched_again, ms, DressOptions, DressOutput,
-    DressState, WarmStart,
+    closing_figures, edges_at, ms, searched_again_at, DressOptions, DressOutput, DressState,
+    WarmStart,
 };
 use crate::error::{Error, Result};
 use crate::position_adjust::{collision_planes, halfway_plane, Plane};
-use crate::recover::{recover_edge_list, recover_vertices_from};
+use crate::recover::{
+    recover_edge_list, recover_vertices_at, recover_vertices_from, signed_hits_in_order,
+};
 use crate::strain_relax::{Acceleration, Inertia, RelaxModel, ANDERSON_DEPTH};
 use crate::surface::{SignedHit, Surface};
 use crate::wrap::{wrapped, wrapped_velocities, Proxy};
@@ -66,8 +68,8 @@ impl Binding {
     /// within the clearance out (a pinched one to its pin point, `pinned` set), then, with
     /// the edge recovery, push the edges whose chords pass through the body and recover the
     /// vertices those pushes moved, a few times. Returns the hits of the final `x`: exact,
-    /// but for a vertex the first vertex recovery pushed and nothing moved since, whose
-    /// distance is the clearance (it was checked to land outside).
+    /// but for a vertex a vertex recovery pushed and nothing moved since, whose distance is
+    /// a lower bound (see [`recover_vertices_from`]).
     pub(crate) fn recover_wrapped(
         &self,
         body: &Surface,
@@ -79,36 +81,58 @@ impl Binding {
         let col = Colliders::body(body);
         let pin = |i: usize| pin_point(body, &self.anchors[i], opt.rotation, opt.clearance);
         let mut count = WrapRecovery::default();
-        let found = col.hits(x, hints, opt.clearance);
-        // A pushed vertex's hit keeps the clearance as its distance, a bound the push checked
-        // (it is outside): not searched again here (11 ms of a 220 ms dress at 110k
-        // vertices), only after an edge push moves it.
+        let found = match self.proxy.as_deref() {
+            Some(p) if p.order.len() == x.len() => signed_hits_in_order(body, x, hints, &p.order),
+            _ => col.hits(x, hints, opt.clearance),
+        };
+        // A pushed vertex's hit keeps a bound of its distance (the push's check): not
+        // searched again here (11 ms of a 220 ms dress at 110k vertices), only after an
+        // edge push moves it. The search goes in the garment's Morton order (`Proxy::order`).
         let (c, mut hits) =
             recover_vertices_from(col, x, hints, pinned, opt.clearance, &pin, found);
         count.vertices += c.vertices;
         if !opt.edge_recovery {
             return (hits, count);
         }
-        let mut searched = x.to_vec();
         // The first sweep tests every edge that could reach the body; the later ones only
-        // the edges at vertices the last sweep and its recovery moved.
-        let mut list = self.working.edges.clone();
+        // the edges at the vertices the last sweep moved, and each searches and recovers
+        // only those (a sweep over all 110k vertices and 330k edges cost 3.3 ms for the
+        // ~100 edges it pushed).
+        let mut list = match self.proxy.as_deref() {
+            Some(p) if p.edges.len() == self.working.edges.len() => p.edges.clone(),
+            _ => self.working.edges.clone(),
+        };
+        let mut distance: Vec<f64> = hits.iter().map(|h| h.distance).collect();
         for _ in 0..WRAP_EDGE_SWEEPS {
-            searched.copy_from_slice(x);
-            let d: Vec<f64> = hits.iter().map(|h| h.distance).collect();
-            let e = recover_edge_list(body, x, &list, &d, pinned, opt.edge_clearance()).len();
-            count.edges += e;
-            if e == 0 {
+            let pushed = recover_edge_list(body, x, &list, &distance, pinned, opt.edge_clearance());
+            count.edges += pushed.len();
+            if pushed.is_empty() {
                 break;
             }
-            let pushed_at = searched.clone();
-            hits = moved_searched_again(col, x, hints, &searched, hits);
-            searched.copy_from_slice(x);
-            let (c, after) =
-                recover_vertices_from(col, x, hints, pinned, opt.clearance, &pin, hits);
+            let mut moved: Vec<usize> = pushed
+                .iter()
+                .flat_map(|&k| list[k])
+                .map(|v| v as usize)
+                .collect();
+            moved.sort_unstable();
+            moved.dedup();
+            searched_again_at(col, x, hints, &mut hits, &moved);
+            let (c, recovered) = recover_vertices_at(
+                col,
+                x,
+                hints,
+                pinned,
+                opt.clearance,
+                &pin,
+                &mut hits,
+                &moved,
+            );
             count.vertices += c.vertices;
-            hits = moved_searched_again(col, x, hints, &searched, after);
-            list = edges_at_moved(&self.working.edges, x, &pushed_at);
+            searched_again_at(col, x, hints, &mut hits, &recovered);
+            for &i in &moved {
+                distance[i] = hits[i].distance;
+            }
+            list = edges_at(&self.adjacency, &moved);
         }
         (hits, count)
     }

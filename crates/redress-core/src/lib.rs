@@ -28,6 +28,7 @@ pub mod proxy_mesh;
 pub mod pseudo_normals;
 pub mod recover;
 pub mod rotation;
+pub mod search_order;
 pub mod strain_relax;
 pub mod stretch;
 pub mod surface;

@@ -38,6 +38,29 @@ pub fn signed_hits(surface: &Surface, x: &[DVec3], hints: &mut [u32]) -> Vec<Sig
     hits
 }
 
+/// [`signed_hits`] with the points searched in `order` `(n,)` (a permutation of `0..n`):
+/// a large garment's searches in a spatially coherent order ([`crate::search_order`]).
+pub fn signed_hits_in_order(
+    surface: &Surface,
+    x: &[DVec3],
+    hints: &mut [u32],
+    order: &[u32],
+) -> Vec<SignedHit> {
+    let found: Vec<SignedHit> = order
+        .par_iter()
+        .map(|&i| surface.signed_closest(x[i as usize], Some(hints[i as usize])))
+        .collect();
+    let Some(&first) = found.first() else {
+        return found;
+    };
+    let mut hits = vec![first; found.len()];
+    for (&i, h) in order.iter().zip(found) {
+        hints[i as usize] = h.hit.tri;
+        hits[i as usize] = h;
+    }
+    hits
+}
+
 /// Where a vertex pinched in a body self-contact is kept: outside the body part it is
 /// bound to, `(n, 3)` positions computed by the caller (e.g. from the distance map).
 pub type PinTargets<'a> = &'a (dyn Fn(usize) -> DVec3 + Sync);
@@ -81,8 +104,10 @@ pub fn recover_vertices_in(
 }
 
 /// [`recover_vertices_in`] from hits already found at `x`; also returns the hits with the
-/// distance of every moved vertex set to the clearance it was moved to (the plane of its
-/// old closest point still bounds it), so later stages need not search again.
+/// distance of every moved vertex set to a lower bound of its distance to the body where
+/// it went, at most the clearance it was moved to (the plane of its old closest point
+/// still bounds it; over layers the clearance), so later stages need not search again:
+/// an edge's cull and the part of it searched ([`recover_edge_list`]) stay exact.
 pub fn recover_vertices_from(
     col: Colliders<'_>,
     x: &mut [DVec3],
@@ -92,63 +117,115 @@ pub fn recover_vertices_from(
     pin_target: PinTargets<'_>,
     mut hits: Vec<SignedHit>,
 ) -> (RecoverCount, Vec<SignedHit>) {
+    let moves: Vec<Move> = (0..x.len())
+        .into_par_iter()
+        .filter_map(|i| vertex_move(col, &hits[i], &hints[..], pinned, clearance, pin_target, i))
+        .collect();
+    let count = apply_moves(x, pinned, &mut hits, clearance, moves);
+    (count, hits)
+}
+
+/// [`recover_vertices_from`] at the vertices `at` only (the others are left as they are):
+/// after a few edge pushes on a large garment, the vertices they moved. Also returns the
+/// vertices moved.
+#[allow(clippy::too_many_arguments)]
+pub fn recover_vertices_at(
+    col: Colliders<'_>,
+    x: &mut [DVec3],
+    hints: &[u32],
+    pinned: &mut [bool],
+    clearance: f64,
+    pin_target: PinTargets<'_>,
+    hits: &mut [SignedHit],
+    at: &[usize],
+) -> (RecoverCount, Vec<usize>) {
+    let moves: Vec<Move> = at
+        .par_iter()
+        .filter_map(|&i| vertex_move(col, &hits[i], hints, pinned, clearance, pin_target, i))
+        .collect();
+    let moved = moves.iter().map(|m| m.0).collect();
+    (apply_moves(x, pinned, hits, clearance, moves), moved)
+}
+
+/// A vertex recovery's move: `(vertex, position, pinched, a lower bound of its distance
+/// to the body there)`. The bound used to be the clearance itself, which a push into a
+/// concave place (an armpit) does not reach: an edge test that trusts it can miss a
+/// crossing.
+type Move = (usize, DVec3, bool, f64);
+
+/// Where vertex `i` (hit `h`) goes, and whether it is pinched there; `None` when it is
+/// pinned or already `clearance` out. `hints` `(n, S)`.
+fn vertex_move(
+    col: Colliders<'_>,
+    h: &SignedHit,
+    hints: &[u32],
+    pinned: &[bool],
+    clearance: f64,
+    pin_target: PinTargets<'_>,
+    i: usize,
+) -> Option<Move> {
     let s = col.count();
     let tol = clearance * 1e-3;
-    let hints: &[u32] = hints;
-    let moves: Vec<Option<(DVec3, bool)>> = (0..x.len())
-        .into_par_iter()
-        .map(|i| {
-            let h = &hits[i];
-            if pinned[i] || h.distance >= clearance - tol {
-                return None;
-            }
-            let hint = &hints[i * s..(i + 1) * s];
-            let mut target = h.hit.point + h.normal * clearance;
-            for _ in 0..LAYER_PUSHES * col.layers.len() {
-                let again = col.closest(target, hint, clearance);
-                if again.distance >= clearance - tol {
-                    break;
-                }
-                target = again.hit.point + again.normal * clearance;
-            }
-            // Pinched only where body parts overlap; a layer still violated is left to the
-            // edge recovery and the next round.
-            let again = if s == 1 {
-                col.body.signed_closest(target, Some(h.hit.tri))
-            } else {
-                col.body.signed_closest(target, Some(hint[0]))
-            };
-            if again.distance >= 0.0 {
-                return Some((target, false));
-            }
-            // The push landed inside another part. Where the two parts leave a gap
-            // narrower than twice the clearance, alternating projections with a shrinking
-            // clearance find a point outside both; only a true overlap is a pinch.
-            let mut t = again.hit.point + again.normal * (0.5 * clearance);
-            for k in 2..GAP_PROJECTIONS + 2 {
-                let h = col.body.signed_closest(t, Some(again.hit.tri));
-                if h.distance >= 0.0 {
-                    return Some((t, false));
-                }
-                t = h.hit.point + h.normal * (clearance * 0.5f64.powi(k as i32));
-            }
-            Some((pin_target(i), true))
-        })
-        .collect();
+    if pinned[i] || h.distance >= clearance - tol {
+        return None;
+    }
+    let hint = &hints[i * s..(i + 1) * s];
+    let mut target = h.hit.point + h.normal * clearance;
+    for _ in 0..LAYER_PUSHES * col.layers.len() {
+        let again = col.closest(target, hint, clearance);
+        if again.distance >= clearance - tol {
+            break;
+        }
+        target = again.hit.point + again.normal * clearance;
+    }
+    // Pinched only where body parts overlap; a layer still violated is left to the edge
+    // recovery and the next round.
+    let again = if s == 1 {
+        col.body.signed_closest(target, Some(h.hit.tri))
+    } else {
+        col.body.signed_closest(target, Some(hint[0]))
+    };
+    if again.distance >= 0.0 {
+        // Over layers the hit that decides may be a layer's: its bound stays the clearance.
+        let bound = if s == 1 { again.distance } else { clearance };
+        return Some((i, target, false, bound));
+    }
+    // The push landed inside another part. Where the two parts leave a gap narrower than
+    // twice the clearance, alternating projections with a shrinking clearance find a point
+    // outside both; only a true overlap is a pinch.
+    let mut t = again.hit.point + again.normal * (0.5 * clearance);
+    for k in 2..GAP_PROJECTIONS + 2 {
+        let h = col.body.signed_closest(t, Some(again.hit.tri));
+        if h.distance >= 0.0 {
+            let bound = if s == 1 { h.distance } else { clearance };
+            return Some((i, t, false, bound));
+        }
+        t = h.hit.point + h.normal * (clearance * 0.5f64.powi(k as i32));
+    }
+    Some((i, pin_target(i), true, clearance))
+}
+
+/// Make the `moves` `(vertex, position, pinched)`: the moved vertices' hits get the
+/// clearance as their distance, pinched ones are marked in `pinned`.
+fn apply_moves(
+    x: &mut [DVec3],
+    pinned: &mut [bool],
+    hits: &mut [SignedHit],
+    clearance: f64,
+    moves: Vec<Move>,
+) -> RecoverCount {
     let mut count = RecoverCount::default();
-    for (i, m) in moves.into_iter().enumerate() {
-        if let Some((p, pinch)) = m {
-            x[i] = p;
-            hits[i].distance = clearance;
-            if pinch {
-                pinned[i] = true;
-                count.pinched += 1;
-            } else {
-                count.vertices += 1;
-            }
+    for (i, p, pinch, bound) in moves {
+        x[i] = p;
+        hits[i].distance = bound.min(clearance);
+        if pinch {
+            pinned[i] = true;
+            count.pinched += 1;
+        } else {
+            count.vertices += 1;
         }
     }
-    (count, hits)
+    count
 }
 
 /// For every edge that passes through the body between two outside end points, move both
@@ -184,16 +261,25 @@ pub fn recover_edge_list(
         .map_init(Vec::new, |buf, e| {
             let (i, j) = (e[0] as usize, e[1] as usize);
             let (a, b) = (x[i], x[j]);
-            if pinned[i] || pinned[j] || distance[i] + distance[j] > (b - a).length() {
+            let len = (b - a).length();
+            if pinned[i] || pinned[j] || distance[i] + distance[j] > len {
                 return None;
             }
-            surface.bvh.segment_hits_tri(&surface.mesh, a, b, buf);
+            let (s0, s1) = between_balls(distance[i], distance[j], len);
+            let d = b - a;
+            surface
+                .bvh
+                .segment_hits_tri(&surface.mesh, a + d * s0, a + d * s1, buf);
             if buf.len() < 2 {
                 return None;
             }
             let first = buf.iter().min_by(|p, q| p.0.total_cmp(&q.0))?;
             let last = buf.iter().max_by(|p, q| p.0.total_cmp(&q.0))?;
-            let mid = a + (b - a) * (0.5 * (first.0 + last.0));
+            let (first, last) = (
+                (s0 + (s1 - s0) * first.0, first.1),
+                (s0 + (s1 - s0) * last.0, last.1),
+            );
+            let mid = a + d * (0.5 * (first.0 + last.0));
             let h = surface.signed_closest(mid, None);
             if h.distance >= clearance {
                 return None;
@@ -207,23 +293,42 @@ pub fn recover_edge_list(
             Some(dir * (clearance - h.distance))
         })
         .collect();
-    let mut acc = vec![(DVec3::ZERO, 0u32); x.len()];
     let mut pushed = Vec::new();
+    let mut ends: Vec<(u32, DVec3)> = Vec::new();
     for (k, (e, p)) in edges.iter().zip(pushes).enumerate() {
         if let Some(p) = p {
             pushed.push(k);
-            for &v in e {
-                acc[v as usize].0 += p;
-                acc[v as usize].1 += 1;
-            }
+            ends.extend(e.iter().map(|&v| (v, p)));
         }
     }
-    for (xi, (p, c)) in x.iter_mut().zip(acc) {
-        if c > 0 {
-            *xi += p / c as f64;
-        }
-    }
+    move_by_mean(x, ends);
     pushed
+}
+
+/// Move each vertex of `pushes` `(vertex, push)` by the mean of its pushes (in the order
+/// given). Sparse: a sweep over a few edges of a large garment touches only their ends.
+fn move_by_mean(x: &mut [DVec3], mut pushes: Vec<(u32, DVec3)>) {
+    pushes.sort_by_key(|&(v, _)| v);
+    for run in pushes.chunk_by(|a, b| a.0 == b.0) {
+        let sum: DVec3 = run.iter().map(|&(_, p)| p).sum();
+        x[run[0].0 as usize] += sum / run.len() as f64;
+    }
+}
+
+/// The part `[s0, s1]` of an edge of length `len` (parameter 0 at one end, 1 at the other)
+/// outside the open balls of radius `da` and `db` around its ends, which hold no body point
+/// when the ends are that far from the body: only that part can cross it. The balls are
+/// shrunk by a relative 1e-9 against the rounding of the distances. Searching only that
+/// part (the segment search prunes on its box) took the first edge sweep of a 110k-vertex
+/// garment wrapped onto its proxy from 19–26 to 10–13 ms (63k edges searched, 2 cores).
+fn between_balls(da: f64, db: f64, len: f64) -> (f64, f64) {
+    if len.is_nan() || len <= 0.0 {
+        return (0.0, 1.0);
+    }
+    let shrink = 1.0 - 1e-9;
+    let s0 = (da.max(0.0) * shrink / len).clamp(0.0, 1.0);
+    let s1 = (1.0 - db.max(0.0) * shrink / len).clamp(s0, 1.0);
+    (s0, s1)
 }
 
 /// Edges that cross a layer of `col`. An edge with its ends on both sides (an odd number

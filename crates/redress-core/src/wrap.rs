@@ -25,6 +25,11 @@ pub struct Proxy {
     pub surface: Surface,
     /// Every garment vertex on `surface` `(n,)`.
     pub wrap: Vec<Anchor>,
+    /// The garment's vertices `(n,)` in the order its body searches take them
+    /// ([`crate::search_order::morton_order`] of the bound garment).
+    pub order: Vec<u32>,
+    /// The garment's working edges `(e, 2)` in that order ([`crate::search_order::edges_in_order`]).
+    pub edges: Vec<[u32; 2]>,
 }
 
 /// Each garment vertex `x` `(n, 3)` on the proxy `surface`: its closest proxy point among

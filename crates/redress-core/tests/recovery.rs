@@ -3,7 +3,10 @@
 mod common;
 
 use common::*;
-use redress_core::recover::{recover_vertices, signed_hits};
+use redress_core::collider::Colliders;
+use redress_core::recover::{
+    recover_edge_list, recover_vertices, recover_vertices_at, recover_vertices_from, signed_hits,
+};
 use redress_core::surface::Surface;
 use redress_core::winding_number::winding_numbers;
 use redress_core::{DVec3, TriMesh};
@@ -214,4 +217,181 @@ fn issue_layers_a_vertex_left_behind_the_inner_layer_goes_back_in_front() {
     assert!((d - clearance).abs() < 1e-9, "centre {d} m from the layer");
     assert!(edges[..6].iter().all(|&e| !crossing(&x, e)));
     assert_eq!(&x[1..], &before[1..], "nothing else moves");
+}
+
+/// Short edges around the concave side of a bent tube, both ends outside: random points
+/// near the surface, each with a random partner within `reach`.
+fn edges_near_the_tube(seed: u64, n: usize, reach: f64) -> (Surface, Vec<DVec3>, Vec<[u32; 2]>) {
+    use rand::Rng;
+    let tube = bent_tube(0.04, 0.08, 2.0 * std::f64::consts::PI / 3.0, 40, 24);
+    let s = Surface::new(tube);
+    let mut g = rng(seed);
+    let mut x = Vec::new();
+    let mut edges = Vec::new();
+    while edges.len() < n {
+        let a = DVec3::new(
+            g.gen_range(-0.05..0.2),
+            g.gen_range(-0.05..0.2),
+            g.gen_range(-0.05..0.2),
+        );
+        let b = a + DVec3::new(
+            g.gen_range(-reach..reach),
+            g.gen_range(-reach..reach),
+            g.gen_range(-reach..reach),
+        );
+        // Ends outside and near the body: the edges the recovery has to test.
+        let near = |p: DVec3| {
+            let d = s.signed_closest(p, None).distance;
+            d > 0.0 && d < 0.01
+        };
+        if near(a) && near(b) {
+            let k = x.len() as u32;
+            x.extend([a, b]);
+            edges.push([k, k + 1]);
+        }
+    }
+    (s, x, edges)
+}
+
+/// The push of `recover_edge_list` worked out by brute force: every triangle tested
+/// against the whole segment.
+fn brute_edge_pushes(s: &Surface, x: &[DVec3], edges: &[[u32; 2]], clearance: f64) -> Vec<DVec3> {
+    use redress_core::bvh::traverse::segment_triangle;
+    let mut acc = vec![(DVec3::ZERO, 0u32); x.len()];
+    for e in edges {
+        let (a, b) = (x[e[0] as usize], x[e[1] as usize]);
+        let mut hits: Vec<(f64, usize)> = Vec::new();
+        for (t, _) in s.mesh.faces.iter().enumerate() {
+            let [p0, p1, p2] = s.mesh.corners(t);
+            if let Some(u) = segment_triangle(a, b - a, p0, p1, p2) {
+                hits.push((u, t));
+            }
+        }
+        if hits.len() < 2 {
+            continue;
+        }
+        let first = *hits.iter().min_by(|p, q| p.0.total_cmp(&q.0)).unwrap();
+        let last = *hits.iter().max_by(|p, q| p.0.total_cmp(&q.0)).unwrap();
+        let mid = a + (b - a) * (0.5 * (first.0 + last.0));
+        let h = s.signed_closest(mid, None);
+        if h.distance >= clearance {
+            continue;
+        }
+        let across = s.normals.face[first.1] + s.normals.face[last.1];
+        let dir = across
+            .try_normalize()
+            .filter(|d| d.dot(h.normal) > 0.0)
+            .unwrap_or(h.normal);
+        for &v in e {
+            acc[v as usize].0 += dir * (clearance - h.distance);
+            acc[v as usize].1 += 1;
+        }
+    }
+    x.iter()
+        .zip(acc)
+        .map(|(&p, (d, c))| if c > 0 { p + d / c as f64 } else { p })
+        .collect()
+}
+
+#[test]
+fn edge_pushes_searching_between_the_end_balls_match_whole_segments_by_brute_force() {
+    // Only the part of an edge outside the balls its ends' distances clear is searched:
+    // the crossings, and so the pushes, must be those of the whole segment.
+    let clearance = 0.001;
+    let (s, x0, edges) = edges_near_the_tube(7, 3000, 0.03);
+    let mut hints = vec![0u32; x0.len()];
+    let d: Vec<f64> = signed_hits(&s, &x0, &mut hints)
+        .iter()
+        .map(|h| h.distance)
+        .collect();
+    let pinned = vec![false; x0.len()];
+    let mut x = x0.clone();
+    let pushed = recover_edge_list(&s, &mut x, &edges, &d, &pinned, clearance);
+    let want = brute_edge_pushes(&s, &x0, &edges, clearance);
+    assert!(
+        pushed.len() > 30,
+        "fixture should have crossing edges: {}",
+        pushed.len()
+    );
+    for (p, q) in x.iter().zip(&want) {
+        assert!((*p - *q).length() < 1e-12, "{p} != {q}");
+    }
+}
+
+#[test]
+fn a_recovered_vertex_distance_bounds_its_true_distance() {
+    // Regression (session 22): a pushed vertex's hit kept the clearance as its distance,
+    // which a push into the concave side of a bend does not reach; edge tests that trust
+    // it as a bound can miss a crossing.
+    let clearance = 0.015;
+    let tube = bent_tube(0.04, 0.05, 2.0 * std::f64::consts::PI / 3.0, 40, 24);
+    let s = Surface::new(tube);
+    let mut x = random_points(3, 2000, -0.05, 0.2);
+    let mut hints = vec![0u32; x.len()];
+    let mut pinned = vec![false; x.len()];
+    let found = signed_hits(&s, &x, &mut hints);
+    let keep = |_: usize| DVec3::ZERO;
+    let (c, hits) = recover_vertices_from(
+        Colliders::body(&s),
+        &mut x,
+        &mut hints,
+        &mut pinned,
+        clearance,
+        &keep,
+        found,
+    );
+    assert!(c.vertices > 100);
+    let exact = signed_hits(&s, &x, &mut hints);
+    let mut short = 0;
+    for (h, e) in hits.iter().zip(&exact) {
+        assert!(
+            h.distance <= e.distance + 1e-12,
+            "{} > {}",
+            h.distance,
+            e.distance
+        );
+        short += usize::from(e.distance < clearance * 0.99);
+    }
+    assert!(
+        short > 0,
+        "fixture should push some vertex short of the clearance"
+    );
+}
+
+#[test]
+fn recovering_a_subset_moves_what_the_whole_recovery_moves_there() {
+    let clearance = 0.002;
+    let s = Surface::new(sphere(DVec3::ZERO, 0.1, 24, 32));
+    let x0 = random_points(4, 600, -0.15, 0.15);
+    let mut hints0 = vec![0u32; x0.len()];
+    let found = signed_hits(&s, &x0, &mut hints0);
+    let keep = |i: usize| x0[i];
+    let (mut x_all, mut pin_all, mut h_all) = (x0.clone(), vec![false; x0.len()], hints0.clone());
+    recover_vertices_from(
+        Colliders::body(&s),
+        &mut x_all,
+        &mut h_all,
+        &mut pin_all,
+        clearance,
+        &keep,
+        found.clone(),
+    );
+    let at: Vec<usize> = (0..x0.len()).step_by(3).collect();
+    let (mut x, mut pinned, mut hits) = (x0.clone(), vec![false; x0.len()], found);
+    let (_, moved) = recover_vertices_at(
+        Colliders::body(&s),
+        &mut x,
+        &hints0,
+        &mut pinned,
+        clearance,
+        &keep,
+        &mut hits,
+        &at,
+    );
+    assert!(moved.len() > 20);
+    for i in 0..x0.len() {
+        let want = if i % 3 == 0 { x_all[i] } else { x0[i] };
+        assert_eq!(x[i], want);
+        assert_eq!(moved.contains(&i), i % 3 == 0 && x_all[i] != x0[i]);
+    }
 }
