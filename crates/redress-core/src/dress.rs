@@ -706,6 +706,16 @@ pub(crate) fn moved_searched_again(
     hits
 }
 
+/// Lower bounds `(n,)` of the distances of `x` `(n, 3)` to the body from `hits` `(n,)`
+/// that bound them at `at` `(n, 3)`: each less how far its point moved since (a point
+/// within `d` of a point `d` from the body is not inside it), never below 0.
+pub(crate) fn distance_bounds(hits: &[SignedHit], at: &[DVec3], x: &[DVec3]) -> Vec<f64> {
+    hits.iter()
+        .zip(at.iter().zip(x))
+        .map(|(h, (a, p))| (h.distance - (*p - *a).length()).max(0.0))
+        .collect()
+}
+
 /// Search the body again at the vertices `at` of `x` (`hits` and `hints` `(n,)` updated).
 pub(crate) fn searched_again_at(
     col: Colliders<'_>,
@@ -832,6 +842,8 @@ impl Rounds<'_> {
         // the rounds searches again only what moved since (the round's recovery and edge
         // pushes, the closing edge sweeps); the round's hits stay exact for the others.
         let mut searched_at: Vec<DVec3> = Vec::new();
+        // Where `hits` bound the distances to the body (after a round's vertex recovery).
+        let mut hit_at: Vec<DVec3> = Vec::new();
         // The first round's collision planes: a search of every vertex, timed as recovery
         // (it was in no stage: about a third of the total of a minimal dress at 110k
         // vertices went unaccounted for).
@@ -882,9 +894,18 @@ impl Rounds<'_> {
             let (c, after) =
                 recover_vertices_from(col, x, hints, pinned, opt.clearance, self.pin, found);
             hits = after;
+            hit_at.clear();
+            hit_at.extend_from_slice(x);
             let mut edges = 0;
             if opt.edge_recovery {
-                let d: Vec<f64> = hits.iter().map(|h| h.distance).collect();
+                // Bounds of the distances to the body itself: over layers a vertex's
+                // deciding hit can be a layer's.
+                let d: Vec<f64> = if s > 1 {
+                    let all = cache.every(&col, x, hints);
+                    all.iter().step_by(s).map(|h| h.distance).collect()
+                } else {
+                    hits.iter().map(|h| h.distance).collect()
+                };
                 edges = recover_edges(
                     col.body,
                     x,
@@ -912,13 +933,24 @@ impl Rounds<'_> {
         let at_sweeps = x.to_vec();
         if opt.edge_recovery && close {
             // The edges still crossing after the rounds get a few more pushes of their own,
-            // without adjustment pulling them back. Every edge is tested: after a round's
-            // edge pushes the hits are stale, and a fresh sweep to rule out the edges far
-            // from the body costs about what it saves (58–92% of the shared garments'
-            // edges are close enough to need the test anyway).
-            let d: Vec<f64> = vec![0.0; x.len()];
+            // without adjustment pulling them back. A single garment's edges are culled and
+            // cut to their part outside their ends' clear balls by bounds on the ends'
+            // distances: the last round's, less how far each end moved since; with no
+            // round before (after the relaxation), a search now, which the last recovery
+            // then reuses for every vertex the sweeps leave where they are.
+            if s == 1 && rounds == 0 {
+                searched_at = x.to_vec();
+                hits = col.hits(x, hints, opt.clearance);
+                hit_at.clone_from(&searched_at);
+            }
+            let bounded = s == 1 && hits.len() == x.len() && hit_at.len() == x.len();
             let (pushes, left) =
                 sweep_crossing_edges(x, &springs.edges, false, EDGE_SWEEPS, |x, list| {
+                    let d = if bounded {
+                        distance_bounds(&hits, &hit_at, x)
+                    } else {
+                        vec![0.0; x.len()]
+                    };
                     recover_edge_list(col.body, x, list, &d, pinned, opt.edge_clearance())
                 });
             report.recovered_edges += pushes;
@@ -1003,8 +1035,9 @@ impl Rounds<'_> {
             return 0;
         }
         let at_push = x.to_vec();
-        let d: Vec<f64> = vec![0.0; x.len()];
+        let bounds: &[SignedHit] = hits;
         report.recovered_edges += sweep_crossing_edges(x, &list, false, EDGE_SWEEPS, |x, l| {
+            let d = distance_bounds(bounds, &at_push, x);
             recover_edge_list(col.body, x, l, &d, pinned, opt.edge_clearance())
         })
         .0;
@@ -1048,7 +1081,7 @@ impl Rounds<'_> {
             return;
         }
         let prev = x.to_vec();
-        let d: Vec<f64> = vec![0.0; x.len()];
+        let d: Vec<f64> = hits.iter().map(|h| h.distance.max(0.0)).collect();
         report.recovered_edges +=
             recover_edge_list(col.body, x, &list, &d, pinned, opt.edge_clearance()).len();
         let moved: Vec<usize> = (0..x.len()).filter(|&i| x[i] != prev[i]).collect();

@@ -4,6 +4,7 @@
 //! Inside/outside comes from the pseudo-normal of the closest feature (see
 //! [`crate::pseudo_normals`]), which holds in armpits, crotch and bent elbows.
 
+use crate::bvh::traverse::segment_triangle;
 use crate::collider::Colliders;
 use crate::surface::{SignedHit, Surface};
 use glam::DVec3;
@@ -273,12 +274,15 @@ pub fn recover_edge_list(
             if buf.len() < 2 {
                 return None;
             }
+            // Each crossing's parameter on the whole edge, as a search of the whole edge
+            // gives it (the part's own, scaled, differs in the last bits, and the dress
+            // amplifies such differences to millimetres).
+            for c in buf.iter_mut() {
+                let [p0, p1, p2] = surface.mesh.corners(c.1 as usize);
+                c.0 = segment_triangle(a, d, p0, p1, p2).unwrap_or(s0 + (s1 - s0) * c.0);
+            }
             let first = buf.iter().min_by(|p, q| p.0.total_cmp(&q.0))?;
             let last = buf.iter().max_by(|p, q| p.0.total_cmp(&q.0))?;
-            let (first, last) = (
-                (s0 + (s1 - s0) * first.0, first.1),
-                (s0 + (s1 - s0) * last.0, last.1),
-            );
             let mid = a + d * (0.5 * (first.0 + last.0));
             let h = surface.signed_closest(mid, None);
             if h.distance >= clearance {
