@@ -684,7 +684,8 @@ def bind(garment: MeshLike, body_rest: MeshLike, **options: Any) -> Binding:
         a garment with more vertices than ``proxy_above`` (not in :func:`bind_layers`) is
         dressed through a proxy — the garment simplified to about ``proxy_vertices``
         vertices (meshoptimizer), which gets the whole pipeline — and wrapped onto it
-        (each vertex follows the proxy triangle under it, offset in its local frame), then
+        (each vertex follows a moving-least-squares fit of the proxy vertices around it,
+        faded back to the proxy triangle under it where the two disagree), then
         kept outside the posed body by a recovery of its own vertices and edges. The wrap
         keeps a large garment's dress to a few proxy-sized passes and one search of its
         own vertices; :attr:`Binding.proxy_vertex_count` says whether it is used.

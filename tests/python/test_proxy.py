@@ -52,12 +52,13 @@ def test_issue_benchmark_suite_a_large_garment_is_dressed_through_its_proxy(
         f = figures(r, mask)
         assert f["nan"] == 0 and f["inside"] == 0, f
         assert f["crossing_edge_share"] <= 0.005, f
-        # The proxy holds its own edges, not the garment's that cross its triangles: alone
-        # the wrap leaves more stretch than the garment dressed itself (measured at this
-        # size: run01 0.234 against 0.103); relaxing the wrapped garment takes it back
-        # (0.130 with 6 iterations).
-        assert f["stretch_p99"] < 0.3, f
+        # The proxy holds its own edges, not its triangles' shape: a garment that followed
+        # only the proxy triangle under it stretched with its shear (measured at this size:
+        # run01 0.207, fight01 0.238, against 0.103 and 0.145 dressed itself); the moving
+        # least squares wrap spreads it (0.140 and 0.188), relaxing the wrapped garment
+        # takes the rest back (0.106 and 0.134 with 6 iterations).
         g = figures(itself.dress(posed), mask)
+        assert f["stretch_p99"] <= g["stretch_p99"] + 0.07, (f["stretch_p99"], g["stretch_p99"])
         h = figures(proxied.dress(posed, wrap_relax_iterations=6), mask)
         assert h["inside"] == 0 and h["crossing_edge_share"] <= 0.005, h
         assert h["stretch_p99"] <= g["stretch_p99"] + 0.05, (h["stretch_p99"], g["stretch_p99"])

@@ -11,7 +11,8 @@ use crate::recover::{recover_layer_edges, recover_vertices_in};
 use crate::search_order::{edges_in_order, morton_order};
 use crate::strain_relax::{Acceleration, CHEBYSHEV_RHO};
 use crate::surface::Surface;
-use crate::wrap::{nearest_proxy_vertex, wrap_map, wrapped, Proxy};
+use crate::wrap::{nearest_proxy_vertex, wrap_map, Proxy};
+use crate::wrap_mls::MlsWrap;
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -305,9 +306,10 @@ impl Binding {
         let edges = unique_edges(&garment.faces);
         let near = nearest_proxy_vertex(&garment.positions, &edges, &pm.vertices);
         let as_given = wrap_map(&surface, &garment.positions, &near);
+        let mls_as_given = MlsWrap::new(&surface, &garment.positions, &as_given);
         surface.set_positions(&proxy.bound, "bound proxy")?;
         let start = if options.repair {
-            wrapped(&surface, &as_given)
+            mls_as_given.place(&surface, &as_given)
         } else {
             garment.positions.clone()
         };
@@ -382,12 +384,14 @@ impl Binding {
         b.repair.record_moves(&b.bound, &b.rest);
         b.facing = crate::untangle::facing(&b.bound, &b.faces, &b.anchor_normals());
         let wrap = wrap_map(&surface, &b.bound, &near);
+        let mls = MlsWrap::new(&surface, &b.bound, &wrap);
         let order = morton_order(&b.bound);
         b.proxy = Some(Box::new(Proxy {
             binding: proxy,
             vertices: pm.vertices,
             surface,
             wrap,
+            mls,
             edges: edges_in_order(&b.working.edges, &order),
             order,
         }));

@@ -21,7 +21,7 @@ use crate::recover::{
 };
 use crate::strain_relax::{Acceleration, Inertia, RelaxModel, ANDERSON_DEPTH};
 use crate::surface::{SignedHit, Surface};
-use crate::wrap::{wrapped, wrapped_velocities, Proxy};
+use crate::wrap::Proxy;
 use glam::DVec3;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -224,9 +224,11 @@ impl Binding {
 
         let t = Instant::now();
         ps.surface.set_positions(&pout.vertices, "dressed proxy")?;
-        let mut x = wrapped(&ps.surface, &proxy.wrap);
+        let mut x = proxy.mls.place(&ps.surface, &proxy.wrap);
         let conformed = x.clone();
-        let velocities = wrapped_velocities(&ps.surface, &proxy.wrap, &pout.velocities);
+        let velocities = proxy
+            .mls
+            .velocities(&ps.surface, &proxy.wrap, &pout.velocities);
         let t_wrap = ms(t);
 
         let t = Instant::now();

@@ -35,6 +35,7 @@ pub mod surface;
 pub mod untangle;
 pub mod winding_number;
 pub mod wrap;
+pub mod wrap_mls;
 
 pub use bind::{AnchorRule, BindOptions, Binding};
 pub use conform::RotationRule;

@@ -3,14 +3,16 @@
 //!
 //! Each garment vertex is recorded on the proxy at rest as the body's distance map records
 //! it on the body: the closest proxy point (triangle + barycentric) and the offset in the
-//! proxy's local frame there. Once the proxy is dressed, the garment is placed on it with
-//! the frame rule of [`crate::conform`], which keeps the offsets' lengths and turns them
-//! with the proxy, so a rigid motion of the proxy moves the garment rigidly.
+//! proxy's local frame there ([`wrap_map`]); placed with the frame rule of
+//! [`crate::conform`] ([`wrapped`]), which keeps the offsets' lengths and turns them with
+//! the proxy, so a rigid motion of the proxy moves the garment rigidly. The dress places it
+//! by [`crate::wrap_mls`] instead, which falls back on this placement.
 
 use crate::bind::{anchor_at, Anchor, Binding};
 use crate::conform::{conform, RotationRule};
 use crate::point_triangle::closest_point_on_triangle;
 use crate::surface::Surface;
+use crate::wrap_mls::MlsWrap;
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -23,8 +25,11 @@ pub struct Proxy {
     pub vertices: Vec<u32>,
     /// The proxy at its bound rest positions: the reference of `wrap`.
     pub surface: Surface,
-    /// Every garment vertex on `surface` `(n,)`.
+    /// Every garment vertex on `surface` `(n,)`: its closest proxy triangle.
     pub wrap: Vec<Anchor>,
+    /// Every garment vertex's moving-least-squares placement on `surface`
+    /// ([`crate::wrap_mls`]): how the dress places it.
+    pub mls: MlsWrap,
     /// The garment's vertices `(n,)` in the order its body searches take them
     /// ([`crate::search_order::morton_order`] of the bound garment).
     pub order: Vec<u32>,
