@@ -50,17 +50,34 @@ pub const NORMAL_LEVER: f64 = 0.1;
 /// triangle under it gives; the fit's share fades to none at this distance.
 pub const TRUST: f64 = 0.4;
 
-/// The moving-least-squares placement of every garment vertex on its proxy.
+/// Garment vertices per block of [`MlsWrap`]'s terms.
+const BLOCK: usize = 2048;
+
+/// The moving-least-squares placement of every garment vertex on its proxy, in blocks of
+/// [`BLOCK`] vertices (built and kept block by block: no second copy while it is made,
+/// 16 bytes a term; about 14 terms a vertex).
 #[derive(Debug, Clone, Default)]
 pub struct MlsWrap {
-    /// Compressed rows: vertex `i`'s terms are `terms[offsets[i]..offsets[i + 1]]` `(n + 1,)`;
-    /// an empty row keeps the triangle under it.
-    pub offsets: Vec<u32>,
-    /// `(proxy vertex, α, β)`: the placement is `Σ α y + β n` over the posed proxy's vertex
-    /// positions `y` (metres) and unit vertex normals `n` (β in metres).
-    pub terms: Vec<(u32, f64, f64)>,
+    blocks: Vec<Block>,
     /// The proxy's mean edge length at bind, metres.
     pub edge_length: f64,
+}
+
+/// The terms of [`BLOCK`] garment vertices: vertex `i`'s are `offsets[i]..offsets[i + 1]`
+/// (an empty row keeps the triangle under it), each a proxy vertex and its weights `α`
+/// (on its posed position, metres) and `β` (on its unit normal, metres): `Σ α y + β n`.
+#[derive(Debug, Clone, Default)]
+struct Block {
+    offsets: Vec<u32>,
+    vertex: Vec<u32>,
+    alpha: Vec<f64>,
+    beta: Vec<f32>,
+}
+
+impl Block {
+    fn row(&self, i: usize) -> std::ops::Range<usize> {
+        self.offsets[i] as usize..self.offsets[i + 1] as usize
+    }
 }
 
 impl MlsWrap {
@@ -77,30 +94,34 @@ impl MlsWrap {
             .map(|e| (mesh.positions[e[1] as usize] - mesh.positions[e[0] as usize]).length())
             .sum::<f64>()
             / edges.len().max(1) as f64;
-        let rows: Vec<Vec<(u32, f64, f64)>> = x
-            .par_iter()
-            .zip(anchors)
-            .map_init(Vec::new, |near: &mut Vec<u32>, (&g, a)| {
-                neighbourhood(surface, &adjacency, a.tri, near);
-                fit(surface, near, g, h, NORMAL_LEVER * h).unwrap_or_default()
+        let blocks = x
+            .par_chunks(BLOCK)
+            .zip(anchors.par_chunks(BLOCK))
+            .map(|(xs, anchors)| {
+                let mut b = Block {
+                    offsets: vec![0],
+                    ..Block::default()
+                };
+                let mut near = Vec::new();
+                for (&g, a) in xs.iter().zip(anchors) {
+                    neighbourhood(surface, &adjacency, a.tri, &mut near);
+                    fit(surface, &near, g, h, NORMAL_LEVER * h, &mut b);
+                    b.offsets.push(b.vertex.len() as u32);
+                }
+                b
             })
             .collect();
-        let mut offsets = Vec::with_capacity(x.len() + 1);
-        offsets.push(0u32);
-        let mut terms = Vec::with_capacity(rows.iter().map(Vec::len).sum());
-        for r in rows {
-            terms.extend(r);
-            offsets.push(terms.len() as u32);
-        }
         MlsWrap {
-            offsets,
-            terms,
+            blocks,
             edge_length: h,
         }
     }
 
-    fn row(&self, i: usize) -> &[(u32, f64, f64)] {
-        &self.terms[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+    /// Whether garment vertex `i` has a fit (else it keeps the triangle under it).
+    pub fn is_fitted(&self, i: usize) -> bool {
+        self.blocks
+            .get(i / BLOCK)
+            .is_some_and(|b| !b.row(i % BLOCK).is_empty())
     }
 
     /// The garment `(n, 3)` placed on the proxy `surface` moved to a pose; a vertex with no
@@ -108,21 +129,33 @@ impl MlsWrap {
     pub fn place(&self, surface: &Surface, anchors: &[Anchor]) -> Vec<DVec3> {
         let y = &surface.mesh.positions;
         let n = &surface.normals.vertex;
-        (0..anchors.len())
-            .into_par_iter()
-            .map(|i| {
-                let on_triangle = conform_point(surface, &anchors[i], RotationRule::Frame);
-                let row = self.row(i);
-                if row.is_empty() {
-                    return on_triangle;
+        let reach = TRUST * self.edge_length;
+        let mut out = vec![DVec3::ZERO; anchors.len()];
+        out.par_chunks_mut(BLOCK)
+            .zip(anchors.par_chunks(BLOCK))
+            .enumerate()
+            .for_each(|(k, (out, anchors))| {
+                for (i, (o, a)) in out.iter_mut().zip(anchors).enumerate() {
+                    let on_triangle = conform_point(surface, a, RotationRule::Frame);
+                    let Some(b) = self.blocks.get(k) else {
+                        *o = on_triangle;
+                        continue;
+                    };
+                    let row = b.row(i);
+                    if row.is_empty() {
+                        *o = on_triangle;
+                        continue;
+                    }
+                    let mut fitted = DVec3::ZERO;
+                    for t in row {
+                        let v = b.vertex[t] as usize;
+                        fitted += y[v] * b.alpha[t] + n[v] * b.beta[t] as f64;
+                    }
+                    let share = 1.0 - (fitted - on_triangle).length() / reach;
+                    *o = on_triangle + (fitted - on_triangle) * share.clamp(0.0, 1.0);
                 }
-                let fitted = row.iter().fold(DVec3::ZERO, |acc, &(k, a, b)| {
-                    acc + y[k as usize] * a + n[k as usize] * b
-                });
-                let share = 1.0 - (fitted - on_triangle).length() / (TRUST * self.edge_length);
-                on_triangle + (fitted - on_triangle) * share.clamp(0.0, 1.0)
-            })
-            .collect()
+            });
+        out
     }
 
     /// The velocity `(n, 3)` of each placed vertex from the proxy's vertex velocities `v`
@@ -130,18 +163,25 @@ impl MlsWrap {
     /// kept); a vertex with no fit takes its anchor's barycentric mean.
     pub fn velocities(&self, surface: &Surface, anchors: &[Anchor], v: &[DVec3]) -> Vec<DVec3> {
         let at = |k: u32| v.get(k as usize).copied().unwrap_or(DVec3::ZERO);
-        (0..anchors.len())
-            .into_par_iter()
-            .map(|i| {
-                let row = self.row(i);
-                if row.is_empty() {
-                    let f = surface.mesh.faces[anchors[i].tri as usize];
-                    return (0..3).fold(DVec3::ZERO, |acc, k| acc + at(f[k]) * anchors[i].bary[k]);
+        let mut out = vec![DVec3::ZERO; anchors.len()];
+        out.par_chunks_mut(BLOCK)
+            .zip(anchors.par_chunks(BLOCK))
+            .enumerate()
+            .for_each(|(k, (out, anchors))| {
+                for (i, (o, a)) in out.iter_mut().zip(anchors).enumerate() {
+                    let row = self.blocks.get(k).map(|b| (b, b.row(i)));
+                    *o = match row {
+                        Some((b, row)) if !row.is_empty() => {
+                            row.fold(DVec3::ZERO, |acc, t| acc + at(b.vertex[t]) * b.alpha[t])
+                        }
+                        _ => {
+                            let f = surface.mesh.faces[a.tri as usize];
+                            (0..3).fold(DVec3::ZERO, |acc, c| acc + at(f[c]) * a.bary[c])
+                        }
+                    };
                 }
-                row.iter()
-                    .fold(DVec3::ZERO, |acc, &(k, a, _)| acc + at(k) * a)
-            })
-            .collect()
+            });
+        out
     }
 }
 
@@ -186,16 +226,10 @@ fn wendland(d: f64, r: f64) -> f64 {
     }
 }
 
-/// The terms `(proxy vertex, α, β)` of the affine fit at `g` over the samples of `near`
-/// (their point and a point `lever` out along their normal) weighted with support
-/// [`SUPPORT`] times `h`, or `None` when it is not well posed.
-fn fit(
-    surface: &Surface,
-    near: &[u32],
-    g: DVec3,
-    h: f64,
-    lever: f64,
-) -> Option<Vec<(u32, f64, f64)>> {
+/// The terms of the affine fit at `g` over the samples of `near` (their point and a point
+/// `lever` out along their normal) weighted with support [`SUPPORT`] times `h`, pushed onto
+/// `out`; nothing when it is not well posed.
+fn fit(surface: &Surface, near: &[u32], g: DVec3, h: f64, lever: f64, out: &mut Block) {
     let r = SUPPORT * h;
     let y = &surface.mesh.positions;
     let n = &surface.normals.vertex;
@@ -211,7 +245,7 @@ fn fit(
         .collect();
     let total: f64 = samples.iter().map(|s| s.3).sum();
     if samples.len() < 4 || total.is_nan() || total <= 0.0 {
-        return None;
+        return;
     }
     let centre = samples.iter().fold(DVec3::ZERO, |acc, s| acc + s.2 * s.3) / total;
     let mut m = DMat3::ZERO;
@@ -223,23 +257,29 @@ fn fit(
     let scale = (m.x_axis.x + m.y_axis.y + m.z_axis.z) / 3.0;
     let det = m.determinant();
     if det.is_nan() || det <= 1e-9 * scale.powi(3) {
-        return None;
+        return;
     }
     let u = m.inverse() * (g - centre);
-    let mut terms: Vec<(u32, f64, f64)> = Vec::with_capacity(near.len());
-    for s in &samples {
+    // A vertex's two samples come one after the other: one term for both.
+    let mut beta = 0.0f64;
+    for (j, s) in samples.iter().enumerate() {
         let c = s.3 / total + s.3 * (s.2 - centre).dot(u);
-        if terms.last().map(|t| t.0) != Some(s.0) {
-            terms.push((s.0, 0.0, 0.0));
+        if j == 0 || samples[j - 1].0 != s.0 {
+            out.vertex.push(s.0);
+            out.alpha.push(0.0);
+            beta = 0.0;
         }
-        if let Some(t) = terms.last_mut() {
-            t.1 += c;
-            if s.1 {
-                t.2 += c * lever;
-            }
+        if let Some(a) = out.alpha.last_mut() {
+            *a += c;
+        }
+        if s.1 {
+            beta += c * lever;
+        }
+        let last = j + 1 == samples.len() || samples[j + 1].0 != s.0;
+        if last {
+            out.beta.push(beta as f32);
         }
     }
-    Some(terms)
 }
 
 #[cfg(test)]
@@ -299,12 +339,13 @@ mod tests {
         let (x, anchors) = garment_over(&s);
         let map = MlsWrap::new(&s, &x, &anchors);
         assert!(
-            map.offsets.windows(2).all(|w| w[1] > w[0]),
+            (0..x.len()).all(|i| map.is_fitted(i)),
             "every vertex fitted"
         );
         let back = map.place(&s, &anchors);
+        // Exact but for β in single precision (well under a nanometre).
         for (a, b) in back.iter().zip(&x) {
-            assert!((*a - *b).length() < 1e-12, "rest moved {a} -> {b}");
+            assert!((*a - *b).length() < 1e-9, "rest moved {a} -> {b}");
         }
         let q = DQuat::from_axis_angle(DVec3::new(1.0, 2.0, 0.5).normalize(), 0.8);
         let t = DVec3::new(0.3, -1.0, 2.0);
