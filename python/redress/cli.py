@@ -826,7 +826,7 @@ def _dress_options(p: argparse.ArgumentParser, drape: bool = True) -> None:
                    help="vertices of that proxy (default 3000)")
     p.add_argument("--wrap-relax-iterations", type=int, metavar="N",
                    help="strain relaxation of a proxied garment itself once wrapped "
-                   "(default 0; 3 lowers its stretch at about a fifth more time)")
+                   "(default 3 up to 50,000 garment vertices, 0 above)")
     p.add_argument("--threads", type=int, help="worker threads (0 = all cores)")
     p.add_argument("--self-contact", metavar="MASK.npy",
                    help="(nb,) bool body self-contact mask for the quality figures")

@@ -56,9 +56,11 @@ def test_issue_benchmark_suite_a_large_garment_is_dressed_through_its_proxy(
         # only the proxy triangle under it stretched with its shear (measured at this size:
         # run01 0.207, fight01 0.238, against 0.103 and 0.145 dressed itself); the moving
         # least squares wrap spreads it (0.140 and 0.188), relaxing the wrapped garment
-        # takes the rest back (0.106 and 0.134 with 6 iterations).
+        # (3 iterations by default at this size) takes the rest back.
         g = figures(itself.dress(posed), mask)
-        assert f["stretch_p99"] <= g["stretch_p99"] + 0.07, (f["stretch_p99"], g["stretch_p99"])
+        w = figures(proxied.dress(posed, wrap_relax_iterations=0), mask)
+        assert w["stretch_p99"] <= g["stretch_p99"] + 0.07, (w["stretch_p99"], g["stretch_p99"])
+        assert f["stretch_p99"] < w["stretch_p99"], (f["stretch_p99"], w["stretch_p99"])
         h = figures(proxied.dress(posed, wrap_relax_iterations=6), mask)
         assert h["inside"] == 0 and h["crossing_edge_share"] <= 0.005, h
         assert h["stretch_p99"] <= g["stretch_p99"] + 0.05, (h["stretch_p99"], g["stretch_p99"])
@@ -80,9 +82,12 @@ def test_the_proxy_takes_a_warm_sequence(proxied) -> None:
 
 def test_wrap_relaxation_lowers_the_stretch(proxied) -> None:
     posed, mask = _pose("fight01")
-    base = figures(proxied.dress(posed), mask)["stretch_p99"]
+    base = figures(proxied.dress(posed, wrap_relax_iterations=0), mask)["stretch_p99"]
     relaxed = figures(proxied.dress(posed, wrap_relax_iterations=3), mask)
     assert relaxed["inside"] == 0 and relaxed["stretch_p99"] < base, (relaxed, base)
+    # By default a garment this size (7k vertices) gets those 3 iterations, one over 50k
+    # none (measured by `bench/proxy_figures.py`).
+    assert figures(proxied.dress(posed), mask)["stretch_p99"] == relaxed["stretch_p99"]
 
 
 def test_bad_proxy_options_are_named(fine) -> None:

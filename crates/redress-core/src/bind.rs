@@ -362,11 +362,8 @@ impl Binding {
             // rest fit's iterations): measured at 110k vertices, stretch p99 0.228 → 0.215
             // (run01) and 0.433 → 0.408 (fight02) in every dress after, bind 1.5 → 3.6 s.
             if options.relax_iterations > 0 {
-                let settle = crate::dress::DressOptions {
-                    wrap_relax_iterations: options.relax_iterations,
-                    ..opt.clone()
-                };
-                b.relax_wrapped(body, &mut x, &mut hints, &pinned, &settle, &mut None)?;
+                let it = options.relax_iterations;
+                b.relax_wrapped(body, &mut x, &mut hints, &pinned, &opt, it, &mut None)?;
             }
             let (hits, _) = b.recover_wrapped(body, &mut x, &mut hints, &mut pinned, &opt);
             b.repair.inside_after = hits

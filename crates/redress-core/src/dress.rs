@@ -74,9 +74,24 @@ pub struct DressOptions {
     /// recovery ([`crate::cusp_smooth`]; 0 = off).
     pub cusp_steps: usize,
     /// Garments dressed through a proxy ([`crate::dress_proxy`]): strain-relaxation
-    /// iterations of the garment itself once wrapped, before its recovery (0 = off).
-    pub wrap_relax_iterations: usize,
+    /// iterations of the garment itself once wrapped, before its recovery (0 = off; `None`
+    /// = [`WRAP_RELAX_AUTO`] for a garment of at most [`WRAP_RELAX_UP_TO`] vertices, 0 for
+    /// a larger one).
+    pub wrap_relax_iterations: Option<usize>,
 }
+
+/// Iterations of the wrapped garment's own relaxation a proxied garment of at most
+/// [`WRAP_RELAX_UP_TO`] vertices gets by default. Measured with the moving-least-squares
+/// wrap on the shared garments subdivided past the proxy threshold × 5 poses
+/// (`bench/proxy_figures.py`): stretch p99 mean 0.204 → 0.169, worst stretch 18 → 12,
+/// edges crossing the body 2 → 0; at 34–39k vertices 0.140–0.333 → 0.086–0.287 for about
+/// 117–160 ms a dress instead of 90–120 (2 cores); at 110k it would add about 170 ms.
+pub const WRAP_RELAX_AUTO: usize = 3;
+
+/// Largest proxied garment (vertices) that gets [`WRAP_RELAX_AUTO`] iterations by default:
+/// above it the relaxation, whose cost grows with the garment, would take a 100k-vertex
+/// dress from about 110 ms past the speed target of 150.
+pub const WRAP_RELAX_UP_TO: usize = 50_000;
 
 /// Share of the clearance that a garment edge's middle is pushed out to, and that the
 /// relaxation keeps edge middles at. Keeping a coarse garment's long edges a full
@@ -114,7 +129,7 @@ impl Default for DressOptions {
             stretch_cap: 0.2,
             cap_passes: 50,
             cusp_steps: 6,
-            wrap_relax_iterations: 0,
+            wrap_relax_iterations: None,
         }
     }
 }
@@ -1320,7 +1335,11 @@ pub(crate) fn check_options(o: &DressOptions) -> Result<()> {
         ("relax_iterations", o.relax_iterations, MAX_PASSES),
         ("cap_passes", o.cap_passes, MAX_PASSES),
         ("cusp_steps", o.cusp_steps, MAX_PASSES),
-        ("wrap_relax_iterations", o.wrap_relax_iterations, MAX_PASSES),
+        (
+            "wrap_relax_iterations",
+            o.wrap_relax_iterations.unwrap_or(0),
+            MAX_PASSES,
+        ),
         ("drape_steps", o.drape.steps, MAX_PASSES),
         ("cg_iterations", o.drape.cg_iterations, MAX_PASSES),
         ("strain_passes", o.drape.strain_passes, MAX_PASSES),

@@ -12,7 +12,7 @@ use crate::collider::Colliders;
 use crate::conform::pin_point;
 use crate::dress::{
     closing_figures, edges_at, ms, searched_again_at, DressOptions, DressOutput, DressState,
-    WarmStart,
+    WarmStart, WRAP_RELAX_AUTO, WRAP_RELAX_UP_TO,
 };
 use crate::error::{Error, Result};
 use crate::position_adjust::{collision_planes, halfway_plane, Plane};
@@ -137,11 +137,13 @@ impl Binding {
         (hits, count)
     }
 
-    /// Relax the wrapped garment `x` `(n, 3)` ([`DressOptions::wrap_relax_iterations`]):
+    /// Relax the wrapped garment `x` `(n, 3)` `iterations` times
+    /// ([`DressOptions::wrap_relax_iterations`]):
     /// the proxy holds its own edges to the band but not the garment's, which cross its
     /// triangles in every direction; one closest-point search of the garment gives the
     /// half-spaces (each edge middle gets the half-space halfway between its ends', no
     /// search of its own), the recovery after it takes out what the relaxation left inside.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn relax_wrapped(
         &self,
         body: &Surface,
@@ -149,6 +151,7 @@ impl Binding {
         hints: &mut [u32],
         pinned: &[bool],
         opt: &DressOptions,
+        iterations: usize,
         model: &mut Option<RelaxModel>,
     ) -> Result<()> {
         if model.is_none() {
@@ -178,7 +181,7 @@ impl Binding {
             &middle_planes,
             pinned,
             band,
-            opt.wrap_relax_iterations,
+            iterations,
             Inertia::NONE,
         );
         Ok(())
@@ -237,13 +240,21 @@ impl Binding {
         }
         let mut pinned = vec![false; n];
         let body = &ps.state.body;
-        if opt.wrap_relax_iterations > 0 {
+        let iterations = opt
+            .wrap_relax_iterations
+            .unwrap_or(if n <= WRAP_RELAX_UP_TO {
+                WRAP_RELAX_AUTO
+            } else {
+                0
+            });
+        if iterations > 0 {
             self.relax_wrapped(
                 body,
                 &mut x,
                 &mut state.hints,
                 &pinned,
                 opt,
+                iterations,
                 &mut state.relax,
             )?;
         }

@@ -109,6 +109,7 @@ fn mesh(
 fn expected<T>() -> &'static str {
     match std::any::type_name::<T>() {
         "usize" | "u32" | "u64" => "a whole number >= 0",
+        "core::option::Option<usize>" => "a whole number >= 0 or None",
         "f64" | "f32" => "a number",
         "bool" => "true or false",
         "alloc::string::String" => "a string",
