@@ -15,18 +15,24 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import cases, figures_main, load  # noqa: E402
+from common import Case, cases, figures_main, load  # noqa: E402
 
 FIELDS = ("inside", "crossing_edges", "stretch_p99", "stretch_max", "cusp_share")
 
 
-def run(options: dict, bind_options: dict, name_filter: str = "") -> list[dict]:
+def run(options: dict, bind_options: dict, name_filter: str = "",
+        garment_mesh: Callable[[Case], tuple[np.ndarray, np.ndarray]] | None = None
+        ) -> list[dict]:
+    """One dress per case (name containing ``name_filter``) and its figures; the garment of
+    a case is ``garment_mesh(case)`` when given (then its size is printed too), else the
+    case's own."""
     import redress
     from redress.quality import figures_for_vertices
 
@@ -37,8 +43,8 @@ def run(options: dict, bind_options: dict, name_filter: str = "") -> list[dict]:
         if name_filter and name_filter not in c.name:
             continue
         if c.garment not in bindings:
-            bindings[c.garment] = redress.bind(load(c.path("garment")), load(c.path("rest")),
-                                               **bind_options)
+            g = garment_mesh(c) if garment_mesh else load(c.path("garment"))
+            bindings[c.garment] = redress.bind(g, load(c.path("rest")), **bind_options)
         b = bindings[c.garment]
         bv, bf = load(c.path("pose"))
         t = time.perf_counter()
@@ -46,9 +52,11 @@ def run(options: dict, bind_options: dict, name_filter: str = "") -> list[dict]:
         ms = 1e3 * (time.perf_counter() - t)
         q = figures_for_vertices(r.vertices, b, bv, bf, np.load(c.path("mask")),
                                  pinched=r.pinched)
-        row = {"case": c.name, "ms": ms, **{k: q[k] for k in FIELDS}}
+        row = {"case": c.name, "vertices": len(r.vertices), "proxy": b.proxy_vertex_count,
+               "ms": ms, **{k: q[k] for k in FIELDS}}
         rows.append(row)
-        print(f"{c.name:34s} p99 {row['stretch_p99']:.3f} max {row['stretch_max']:.2f} "
+        size = f"n {row['vertices']:6d} " if garment_mesh else ""
+        print(f"{c.name:34s} {size}p99 {row['stretch_p99']:.3f} max {row['stretch_max']:.2f} "
               f"crossing {row['crossing_edges']} inside {row['inside']} "
               f"cusp {100 * row['cusp_share']:.2f}% {ms:.0f} ms", flush=True)
     return rows
@@ -65,7 +73,8 @@ def summary(rows: list[dict]) -> str:
             f"{cross.sum()} in all, cases free {(cross == 0).sum()}; inside "
             f"{sum(r['inside'] for r in rows)}; cusp mean {100 * cusp.mean():.2f}% median "
             f"{100 * np.median(cusp):.2f}%, <= 1% {(cusp <= 0.01).sum()}; stretch max median "
-            f"{np.median(smax):.3f}, <= 25% {(smax <= 0.25).sum()}; ms median {np.median(ms):.0f}")
+            f"{np.median(smax):.3f}, <= 25% {(smax <= 0.25).sum()}, worst {smax.max():.2f}; ms "
+            f"median {np.median(ms):.0f}")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -164,32 +164,30 @@ pub fn wrapped(surface: &Surface, wrap: &[Anchor]) -> Vec<DVec3> {
     conform(surface, wrap, RotationRule::Frame)
 }
 
-/// The velocity `(n, 3)` of each wrap point: the proxy's vertex velocities `v` `(p, 3)`
+/// The velocity of the wrap point `a`: the proxy's vertex velocities `v` `(p, 3)`
 /// interpolated at its barycentric coordinates.
-pub fn wrapped_velocities(surface: &Surface, wrap: &[Anchor], v: &[DVec3]) -> Vec<DVec3> {
-    wrap.par_iter()
-        .map(|a| {
-            let f = surface.mesh.faces[a.tri as usize];
-            (0..3).fold(DVec3::ZERO, |acc, k| {
-                acc + v.get(f[k] as usize).copied().unwrap_or(DVec3::ZERO) * a.bary[k]
-            })
-        })
-        .collect()
+pub fn wrapped_velocity(surface: &Surface, a: &Anchor, v: &[DVec3]) -> DVec3 {
+    let f = surface.mesh.faces[a.tri as usize];
+    (0..3).fold(DVec3::ZERO, |acc, k| {
+        acc + v.get(f[k] as usize).copied().unwrap_or(DVec3::ZERO) * a.bary[k]
+    })
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::mesh::TriMesh;
     use glam::DQuat;
     use rand::{Rng, SeedableRng};
 
-    fn patch() -> TriMesh {
+    /// A wavy 9 × 9 patch over the unit square, `amplitude` high, counter-clockwise seen
+    /// from +z.
+    pub(crate) fn patch_of(amplitude: f64) -> TriMesh {
         let mut positions = Vec::new();
         for i in 0..=8 {
             for j in 0..=8 {
                 let (u, v) = (i as f64 / 8.0, j as f64 / 8.0);
-                positions.push(DVec3::new(u, v, 0.3 * (u * 3.0).sin() * v));
+                positions.push(DVec3::new(u, v, amplitude * (u * 3.0).sin() * v));
             }
         }
         let id = |i: usize, j: usize| (i * 9 + j) as u32;
@@ -201,6 +199,10 @@ mod tests {
             }
         }
         TriMesh { positions, faces }
+    }
+
+    fn patch() -> TriMesh {
+        patch_of(0.3)
     }
 
     #[test]
@@ -232,8 +234,8 @@ mod tests {
         }
         // A proxy moving at one velocity carries every wrap point at it.
         let v = vec![DVec3::new(0.1, 0.2, -0.3); s.mesh.positions.len()];
-        for u in wrapped_velocities(&s, &w, &v) {
-            assert!((u - v[0]).length() < 1e-12);
+        for a in &w {
+            assert!((wrapped_velocity(&s, a, &v) - v[0]).length() < 1e-12);
         }
     }
 

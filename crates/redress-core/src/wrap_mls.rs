@@ -37,6 +37,7 @@ use crate::bind::Anchor;
 use crate::conform::{conform_point, RotationRule};
 use crate::mesh::{unique_edges, vertex_adjacency};
 use crate::surface::Surface;
+use crate::wrap::wrapped_velocity;
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 
@@ -124,38 +125,46 @@ impl MlsWrap {
             .is_some_and(|b| !b.row(i % BLOCK).is_empty())
     }
 
+    /// `f(block and row of vertex i, or none; its anchor)` for every garment vertex, in
+    /// parallel over the blocks.
+    fn per_vertex(
+        &self,
+        anchors: &[Anchor],
+        f: impl Fn(Option<(&Block, std::ops::Range<usize>)>, &Anchor) -> DVec3 + Sync,
+    ) -> Vec<DVec3> {
+        let mut out = vec![DVec3::ZERO; anchors.len()];
+        out.par_chunks_mut(BLOCK)
+            .zip(anchors.par_chunks(BLOCK))
+            .enumerate()
+            .for_each(|(k, (out, anchors))| {
+                let block = self.blocks.get(k);
+                for (i, (o, a)) in out.iter_mut().zip(anchors).enumerate() {
+                    let row = block.map(|b| (b, b.row(i))).filter(|(_, r)| !r.is_empty());
+                    *o = f(row, a);
+                }
+            });
+        out
+    }
+
     /// The garment `(n, 3)` placed on the proxy `surface` moved to a pose; a vertex with no
     /// fit goes on its anchor's triangle (`anchors` `(n,)`, frame rule).
     pub fn place(&self, surface: &Surface, anchors: &[Anchor]) -> Vec<DVec3> {
         let y = &surface.mesh.positions;
         let n = &surface.normals.vertex;
         let reach = TRUST * self.edge_length;
-        let mut out = vec![DVec3::ZERO; anchors.len()];
-        out.par_chunks_mut(BLOCK)
-            .zip(anchors.par_chunks(BLOCK))
-            .enumerate()
-            .for_each(|(k, (out, anchors))| {
-                for (i, (o, a)) in out.iter_mut().zip(anchors).enumerate() {
-                    let on_triangle = conform_point(surface, a, RotationRule::Frame);
-                    let Some(b) = self.blocks.get(k) else {
-                        *o = on_triangle;
-                        continue;
-                    };
-                    let row = b.row(i);
-                    if row.is_empty() {
-                        *o = on_triangle;
-                        continue;
-                    }
-                    let mut fitted = DVec3::ZERO;
-                    for t in row {
-                        let v = b.vertex[t] as usize;
-                        fitted += y[v] * b.alpha[t] + n[v] * b.beta[t] as f64;
-                    }
-                    let share = 1.0 - (fitted - on_triangle).length() / reach;
-                    *o = on_triangle + (fitted - on_triangle) * share.clamp(0.0, 1.0);
-                }
-            });
-        out
+        self.per_vertex(anchors, |row, a| {
+            let on_triangle = conform_point(surface, a, RotationRule::Frame);
+            let Some((b, row)) = row else {
+                return on_triangle;
+            };
+            let mut fitted = DVec3::ZERO;
+            for t in row {
+                let v = b.vertex[t] as usize;
+                fitted += y[v] * b.alpha[t] + n[v] * b.beta[t] as f64;
+            }
+            let share = 1.0 - (fitted - on_triangle).length() / reach;
+            on_triangle + (fitted - on_triangle) * share.clamp(0.0, 1.0)
+        })
     }
 
     /// The velocity `(n, 3)` of each placed vertex from the proxy's vertex velocities `v`
@@ -163,25 +172,10 @@ impl MlsWrap {
     /// kept); a vertex with no fit takes its anchor's barycentric mean.
     pub fn velocities(&self, surface: &Surface, anchors: &[Anchor], v: &[DVec3]) -> Vec<DVec3> {
         let at = |k: u32| v.get(k as usize).copied().unwrap_or(DVec3::ZERO);
-        let mut out = vec![DVec3::ZERO; anchors.len()];
-        out.par_chunks_mut(BLOCK)
-            .zip(anchors.par_chunks(BLOCK))
-            .enumerate()
-            .for_each(|(k, (out, anchors))| {
-                for (i, (o, a)) in out.iter_mut().zip(anchors).enumerate() {
-                    let row = self.blocks.get(k).map(|b| (b, b.row(i)));
-                    *o = match row {
-                        Some((b, row)) if !row.is_empty() => {
-                            row.fold(DVec3::ZERO, |acc, t| acc + at(b.vertex[t]) * b.alpha[t])
-                        }
-                        _ => {
-                            let f = surface.mesh.faces[a.tri as usize];
-                            (0..3).fold(DVec3::ZERO, |acc, c| acc + at(f[c]) * a.bary[c])
-                        }
-                    };
-                }
-            });
-        out
+        self.per_vertex(anchors, |row, a| match row {
+            Some((b, row)) => row.fold(DVec3::ZERO, |acc, t| acc + at(b.vertex[t]) * b.alpha[t]),
+            None => wrapped_velocity(surface, a, v),
+        })
     }
 }
 
@@ -289,24 +283,8 @@ mod tests {
     use crate::mesh::TriMesh;
     use glam::DQuat;
 
-    /// A wavy 9 × 9 patch, counter-clockwise seen from +z.
     fn patch() -> TriMesh {
-        let mut positions = Vec::new();
-        for i in 0..=8 {
-            for j in 0..=8 {
-                let (u, v) = (i as f64 / 8.0, j as f64 / 8.0);
-                positions.push(DVec3::new(u, v, 0.1 * (u * 3.0).sin() * v));
-            }
-        }
-        let id = |i: usize, j: usize| (i * 9 + j) as u32;
-        let mut faces = Vec::new();
-        for i in 0..8 {
-            for j in 0..8 {
-                faces.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
-                faces.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
-            }
-        }
-        TriMesh::new(positions, faces, "patch").expect("valid patch")
+        crate::wrap::tests::patch_of(0.1)
     }
 
     fn garment_over(s: &Surface) -> (Vec<DVec3>, Vec<Anchor>) {
