@@ -83,9 +83,10 @@ pub struct DressOptions {
 /// Iterations of the wrapped garment's own relaxation a proxied garment of at most
 /// [`WRAP_RELAX_UP_TO`] vertices gets by default. Measured with the moving-least-squares
 /// wrap on the shared garments subdivided past the proxy threshold × 5 poses
-/// (`bench/proxy_figures.py`): stretch p99 mean 0.204 → 0.169, worst stretch 18 → 12,
-/// edges crossing the body 2 → 0; at 34–39k vertices 0.140–0.333 → 0.086–0.287 for about
-/// 117–160 ms a dress instead of 90–120 (2 cores); at 110k it would add about 170 ms.
+/// (`bench/proxy_figures.py`), 3 iterations at every size: stretch p99 mean 0.204 → 0.169,
+/// worst stretch 18 → 12, edges crossing the body 2 → 0; at 34–39k vertices 0.140–0.333 →
+/// 0.086–0.287 for about 117–160 ms a dress instead of 90–120 (2 cores); at 110k it would
+/// add about 80–120 ms (`bench/FLOOR.md`). With this default (none above 50k): 0.183.
 pub const WRAP_RELAX_AUTO: usize = 3;
 
 /// Largest proxied garment (vertices) that gets [`WRAP_RELAX_AUTO`] iterations by default:
