@@ -427,25 +427,19 @@ pub fn recover_layer_edge_list(
             out
         })
         .collect();
-    let mut acc = vec![(DVec3::ZERO, 0u32); x.len()];
     let mut pushed = Vec::new();
+    let mut ends: Vec<(u32, DVec3)> = Vec::new();
     for (k, p) in pushes.into_iter().enumerate() {
         if p.iter().any(|q| q.is_some()) {
             pushed.push(k);
         }
-        for (v, d) in p.into_iter().flatten() {
-            if d.dot(hits[v as usize * s].normal) < 0.0 {
-                continue;
-            }
-            acc[v as usize].0 += d;
-            acc[v as usize].1 += 1;
-        }
+        ends.extend(
+            p.into_iter()
+                .flatten()
+                .filter(|&(v, d)| !d.dot(hits[v as usize * s].normal).lt(&0.0)),
+        );
     }
-    for (xi, (p, c)) in x.iter_mut().zip(acc) {
-        if c > 0 {
-            *xi += p / c as f64;
-        }
-    }
+    move_by_mean(x, ends);
     pushed
 }
 
