@@ -64,7 +64,8 @@ def as_mesh(mesh: Any, what: str = "mesh") -> MeshData:
     check_face_indices(len(v), f, what)
     if data.vertices is v and data.faces is f:
         return data
-    return MeshData(v, f, data.texcoords, data.face_texcoords, None, data.path)
+    return MeshData(v, f, data.texcoords, data.face_texcoords, None, data.path,
+                    data.polygon_sizes)
 
 
 def _is_points(body: Any) -> bool:

@@ -706,6 +706,10 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
             print(f"  size {' x '.join(f'{x:.4g}' for x in m['size'])} (file units): "
                   f"{h['m']:.3g} m tall if in metres, {h['cm']:.3g} m if in centimetres, "
                   f"{h['mm']:.3g} m if in millimetres")
+            if "polygons" in m:
+                kinds = ", ".join(f"{c} of {k} corners" for k, c in m["polygons"].items())
+                print(f"  faces as stored: {kinds}; dressed as triangles, written back as "
+                      "they are (OBJ, USD)")
             if m["proxy"]:
                 print(f"  as a garment: over {DEFAULT_PROXY_ABOVE} vertices, dressed through a "
                       "simplified proxy and wrapped onto it (--proxy-above 0 to dress it itself)")
@@ -847,7 +851,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--body-rest", required=True, metavar="R", help="rest body mesh")
     p.add_argument("--body-posed", required=True, metavar="P", help="posed body mesh")
     p.add_argument("--output", action="append", required=True, metavar="OUT",
-                   help="dressed garment file (one per --garment; keeps faces, UVs, order)")
+                   help="dressed garment file (one per --garment; keeps faces, UVs, order; OBJ "
+                   "and USD keep quads and n-gons too)")
     p.add_argument("--report", metavar="REPORT.json", help="write timings and figures as JSON")
     p.add_argument("--report-dir", metavar="DIR", help="write the full fit report (HTML...)")
     p.add_argument("--split-pieces", action="store_true",
@@ -873,7 +878,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="folder (one mesh per pose) or .npz")
     p.add_argument("--format", choices=("obj", "ply", "usda"), default="obj",
                    help="mesh format in an output folder (default obj; obj and usda keep "
-                   "faces and UVs)")
+                   "faces, quads included, and UVs)")
     p.add_argument("--report", metavar="REPORT.json", help="per-pose figures and summary")
     p.add_argument("--figures", action="store_true",
                    help="also score every pose (crossing edges, cusps, clearance; a "

@@ -35,6 +35,10 @@ def _mesh_facts(path: Path) -> dict[str, Any]:
         # As a single garment (before seams are welded): dressed through a proxy by default.
         "proxy": bool(len(m.vertices) > DEFAULT_PROXY_ABOVE),
     }
+    if m.polygon_sizes is not None:
+        # Faces of more than three corners: dressed as their fans, written back as they are.
+        sizes, counts = np.unique(m.polygon_sizes, return_counts=True)
+        facts["polygons"] = {int(k): int(c) for k, c in zip(sizes, counts)}
     if open_edges == 0:
         vol = signed_volume(m.vertices, m.faces)
         facts["closed"] = True

@@ -441,8 +441,10 @@ class _UsdSink(FrameSink):
         super().__init__(*args)  # type: ignore[arg-type]
         t = self.template
         uv = (t.texcoords, t.face_texcoords) if t is not None and t.has_uv else (None, None)
+        same = t is not None and np.array_equal(self.faces, t.faces)
         self.writer = UsdaWriter(self.path, self.faces, self.fps, meters_per_unit, *uv,
-                                 name=self.path.stem)
+                                 name=self.path.stem,
+                                 polygon_sizes=t.polygon_sizes if same else None)
 
     def _append(self, v: np.ndarray) -> None:
         self.writer.append(v)

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..errors import InvalidMeshError, MeshFormatError, MeshMismatchError
 from .atomic import atomic_write
+from .polygons import fan_offsets, polygon_corners
 
 __all__ = ["MESH_SUFFIXES", "WRITE_SUFFIXES", "MeshData", "check_same_triangles", "read_mesh",
            "validate_mesh", "write_mesh"]
@@ -56,6 +57,11 @@ class MeshData:
         Optional; redress ignores them (the OBJ reader does not parse ``vn``).
     path : Path or None
         The file the mesh was read from.
+    polygon_sizes : (p,) int64 or None
+        Corner count of each face as stored, when the file had faces of more than three
+        corners (quads, n-gons): ``faces`` are then their fans, polygon after polygon
+        (:mod:`redress.io.polygons`), and the OBJ and USD writers put the polygons
+        back. ``None`` for a mesh of triangles.
     """
 
     vertices: np.ndarray
@@ -64,6 +70,7 @@ class MeshData:
     face_texcoords: np.ndarray | None = None
     normals: np.ndarray | None = None
     path: Path | None = None
+    polygon_sizes: np.ndarray | None = None
 
     @property
     def has_uv(self) -> bool:
@@ -272,15 +279,11 @@ def _read_obj(path: Path) -> MeshData:
     if use_uv:
         ti = _resolve(raw_t, np.repeat(np.asarray(f_nt), counts), len(texcoords), "texcoord",
                       rep_lineno, path)
-    # fan triangulation: polygon (c0..ck) -> (c0, cj, cj+1), j = 1..k-1
-    ntri = counts - 2
-    start = np.cumsum(counts) - counts
-    poly = np.repeat(np.arange(len(counts)), ntri)
-    j = np.arange(int(ntri.sum())) - np.repeat(np.cumsum(ntri) - ntri, ntri) + 1
-    a = start[poly]
-    corner = np.stack([a, a + j, a + j + 1], axis=1)
+    corner = fan_offsets(counts)
     faces = vi[corner]
-    mesh = MeshData(vertices, faces, texcoords, ti[corner] if use_uv else None, None, path)
+    sizes = np.asarray(counts, dtype=np.int64) if int(np.max(counts)) > 3 else None
+    mesh = MeshData(vertices, faces, texcoords, ti[corner] if use_uv else None, None, path,
+                    sizes)
     validate_mesh(mesh.vertices, mesh.faces, str(path))
     return mesh
 
@@ -384,12 +387,32 @@ def _ply_bytes(vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray | Non
     return ("\n".join(lines) + "\n").encode("ascii") + vert.tobytes() + face.tobytes()
 
 
+def _obj_polygons(faces: np.ndarray, face_texcoords: np.ndarray | None,
+                  sizes: np.ndarray) -> str:
+    """The ``f`` lines of the polygons of ``sizes`` whose fans are ``faces``."""
+    corners = polygon_corners(faces, sizes) + 1
+    if face_texcoords is None:
+        tokens = corners.astype(str)
+    else:
+        uv = polygon_corners(face_texcoords, sizes) + 1
+        tokens = np.char.add(np.char.add(corners.astype(str), "/"), uv.astype(str))
+    ends = np.cumsum(sizes)
+    words = tokens.tolist()
+    return "".join("f " + " ".join(words[e - k:e]) + "\n"
+                   for e, k in zip(ends.tolist(), sizes.tolist()))
+
+
 def _obj_text(vertices: np.ndarray, faces: np.ndarray, texcoords: np.ndarray | None,
-              face_texcoords: np.ndarray | None, header: str | None) -> str:
+              face_texcoords: np.ndarray | None, header: str | None,
+              sizes: np.ndarray | None = None) -> str:
     parts = [f"# {c}\n" for c in (header or "").splitlines()]
     parts.append(("v %.9g %.9g %.9g\n" * len(vertices)) % tuple(vertices.ravel()))
-    if texcoords is not None and face_texcoords is not None:
+    with_uv = texcoords is not None and face_texcoords is not None
+    if with_uv:
         parts.append(("vt %.9g %.9g\n" * len(texcoords)) % tuple(texcoords[:, :2].ravel()))
+    if sizes is not None:
+        parts.append(_obj_polygons(faces, face_texcoords if with_uv else None, sizes))
+    elif with_uv:
         inter = np.empty((len(faces), 6), dtype=np.int64)
         inter[:, 0::2] = faces + 1
         inter[:, 1::2] = face_texcoords + 1
@@ -423,7 +446,10 @@ def write_mesh(
         Faces when ``mesh`` is an array; defaults to ``template.faces``.
     template
         Mesh whose faces and UVs are reused (e.g. the rest garment, when writing
-        its dressed positions): output keeps the template's faces, UVs and vertex order.
+        its dressed positions): output keeps the template's faces, UVs and vertex order;
+        OBJ and USD also its polygons (:attr:`MeshData.polygon_sizes`), the other formats
+        their triangles (PLY too: trimesh, which reads it here, splits quads its own way
+        and misreads faces of mixed sizes).
     header
         Comment lines written at the top (OBJ ``#``, PLY ``comment``).
     colors : (n, 3|4) uint8 or float in [0, 1], optional
@@ -438,10 +464,11 @@ def write_mesh(
     InvalidMeshError
         Empty mesh, non-finite vertex or face index out of range.
     """
-    texcoords = face_texcoords = None
+    texcoords = face_texcoords = sizes = None
     if isinstance(mesh, MeshData):
         vertices = mesh.vertices
-        faces = mesh.faces if faces is None else faces
+        if faces is None:
+            faces, sizes = mesh.faces, mesh.polygon_sizes
         texcoords, face_texcoords = mesh.texcoords, mesh.face_texcoords
     else:
         vertices = mesh
@@ -450,16 +477,20 @@ def write_mesh(
         if len(vertices) != len(template.vertices):
             raise MeshMismatchError(f"{path}: {len(vertices)} vertices but the template "
                                     f"{template.path or ''} has {len(template.vertices)}")
-        faces = template.faces if faces is None else faces
+        if faces is None:
+            faces, sizes = template.faces, template.polygon_sizes
         if template.has_uv and len(faces) == len(template.faces):
             texcoords, face_texcoords = template.texcoords, template.face_texcoords
     if faces is None:
         raise InvalidMeshError(f"{path}: write_mesh needs faces (or a template)")
     faces = np.asarray(faces, dtype=np.int64)
     validate_mesh(vertices, faces, str(path))
+    if sizes is not None:
+        sizes = np.asarray(sizes, dtype=np.int64)
+        polygon_corners(faces, sizes, str(path))  # the sizes fit the faces
     suffix = Path(path).suffix.lower()
     if suffix == ".obj":
-        text = _obj_text(vertices, faces, texcoords, face_texcoords, header)
+        text = _obj_text(vertices, faces, texcoords, face_texcoords, header, sizes)
         with atomic_write(path, "w") as f:
             f.write(text)
     elif suffix == ".ply":
@@ -470,7 +501,7 @@ def write_mesh(
         from .usd import write_usda
 
         write_usda(path, vertices, faces, meters_per_unit=meters_per_unit, texcoords=texcoords,
-                   face_texcoords=face_texcoords, name=Path(path).stem)
+                   face_texcoords=face_texcoords, name=Path(path).stem, polygon_sizes=sizes)
     else:
         import trimesh
 

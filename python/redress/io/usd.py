@@ -27,6 +27,7 @@ import numpy as np
 
 from ..errors import InvalidMeshError, InvalidOptionError, MeshFormatError, MeshMismatchError
 from .atomic import FrameFileWriter, atomic_write
+from .polygons import fan_offsets, polygon_corners
 
 __all__ = ["USD_SUFFIXES", "UsdaWriter", "read_usd_frames", "read_usd_mesh", "usd_identifier",
            "write_usda"]
@@ -72,6 +73,9 @@ class UsdaWriter(FrameFileWriter):
         UVs and each triangle corner's index into them (written as ``primvars:st``).
     name
         Prim name (made a valid USD identifier).
+    polygon_sizes : (p,) int, optional
+        The faces are the fans of polygons of these sizes
+        (:attr:`redress.io.mesh.MeshData.polygon_sizes`): the polygons are written.
 
     Frames go to a temporary file next to ``path``; :meth:`close` writes the layer
     atomically (nothing if no frame was appended), :meth:`abort` leaves ``path`` alone.
@@ -79,11 +83,17 @@ class UsdaWriter(FrameFileWriter):
 
     def __init__(self, path: str | os.PathLike[str], faces: np.ndarray, fps: float = 24.0,
                  meters_per_unit: float = 1.0, texcoords: np.ndarray | None = None,
-                 face_texcoords: np.ndarray | None = None, name: str = "garment") -> None:
+                 face_texcoords: np.ndarray | None = None, name: str = "garment",
+                 polygon_sizes: np.ndarray | None = None) -> None:
         self.path = Path(path)
         self.faces = np.asarray(faces, dtype=np.int64)
         if self.faces.ndim != 2 or self.faces.shape[1] != 3:
             raise MeshMismatchError(f"{self.path}: faces must be (m, 3), got {self.faces.shape}")
+        self.sizes = np.full(len(self.faces), 3, dtype=np.int64)
+        self.corners = self.faces.ravel()
+        if polygon_sizes is not None:
+            self.sizes = np.asarray(polygon_sizes, dtype=np.int64)
+            self.corners = polygon_corners(self.faces, self.sizes, str(self.path))
         if not (np.isfinite(fps) and fps > 0 and np.isfinite(meters_per_unit)
                 and meters_per_unit > 0):
             raise InvalidOptionError(f"fps and meters_per_unit must be positive, got {fps}, "
@@ -92,8 +102,10 @@ class UsdaWriter(FrameFileWriter):
         self.meters_per_unit = float(meters_per_unit)
         self.uv = None
         if texcoords is not None and face_texcoords is not None:
+            uv = np.asarray(face_texcoords, dtype=np.int64)
             self.uv = (np.asarray(texcoords, dtype=np.float64),
-                       np.asarray(face_texcoords, dtype=np.int64))
+                       uv.ravel() if polygon_sizes is None else
+                       polygon_corners(uv, self.sizes, str(self.path)))
         self.name = usd_identifier(name)
         self.num_points: int | None = None
         self._extents: list[np.ndarray] = []
@@ -131,8 +143,8 @@ class UsdaWriter(FrameFileWriter):
             "    float3[] extent.timeSamples = {\n"
             + "".join(f"        {k}: {_tuples(e)},\n" for k, e in enumerate(self._extents))
             + "    }\n"
-            f"    int[] faceVertexCounts = {_ints(np.full(len(self.faces), 3))}\n"
-            f"    int[] faceVertexIndices = {_ints(self.faces)}\n"
+            f"    int[] faceVertexCounts = {_ints(self.sizes)}\n"
+            f"    int[] faceVertexIndices = {_ints(self.corners)}\n"
             '    uniform token orientation = "rightHanded"\n'
             "    point3f[] points.timeSamples = {\n"
         )
@@ -165,14 +177,16 @@ class UsdaWriter(FrameFileWriter):
 def write_usda(path: str | os.PathLike[str], frames: np.ndarray, faces: np.ndarray,
                fps: float = 24.0, meters_per_unit: float = 1.0,
                texcoords: np.ndarray | None = None, face_texcoords: np.ndarray | None = None,
-               name: str = "garment") -> None:
-    """Write ``frames`` ``(f, n, 3)`` (or one ``(n, 3)`` mesh) as a USD ASCII layer."""
+               name: str = "garment", polygon_sizes: np.ndarray | None = None) -> None:
+    """Write ``frames`` ``(f, n, 3)`` (or one ``(n, 3)`` mesh) as a USD ASCII layer
+    (``polygon_sizes``: as :class:`UsdaWriter`)."""
     a = np.asarray(frames, dtype=np.float64)
     if a.ndim == 2:
         a = a[None]
     if a.ndim != 3 or a.shape[0] == 0:
         raise MeshMismatchError(f"{path}: frames must be (f, n, 3) with f > 0, got {a.shape}")
-    w = UsdaWriter(path, faces, fps, meters_per_unit, texcoords, face_texcoords, name)
+    w = UsdaWriter(path, faces, fps, meters_per_unit, texcoords, face_texcoords, name,
+                   polygon_sizes)
     try:
         for v in a:
             w.append(v)
@@ -304,12 +318,11 @@ def read_usd_mesh(path: str | os.PathLike[str]):
     if (counts < 3).any() or counts.sum() != len(corners):
         raise MeshFormatError(f"{p}: {mesh.GetPath()} face counts do not match its "
                               f"{len(corners)} face vertex indices")
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     # Corner positions of each triangle of the fans, as offsets into `corners`.
-    tri = np.array([(s, s + k, s + k + 1) for s, c in zip(starts.tolist(), counts.tolist())
-                    for k in range(1, c - 1)], dtype=np.int64).reshape(-1, 3)
+    tri = fan_offsets(counts)
     faces = corners[tri]
-    out = MeshData(v, faces, path=p)
+    out = MeshData(v, faces, path=p,
+                   polygon_sizes=counts if len(counts) and int(counts.max()) > 3 else None)
     api = UsdGeom.PrimvarsAPI(mesh)
     pv = next((api.GetPrimvar(n) for n in ("st", "uv") if api.HasPrimvar(n)), None)
     if pv is not None and pv.Get() is not None:

@@ -1,0 +1,170 @@
+"""Polygon faces (quads, n-gons): dressed as their fans, written back as they were stored."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from redress.errors import InvalidMeshError
+from redress.io import MeshData, read_mesh, write_mesh
+from redress.io.polygons import fan_offsets, polygon_corners
+from shapes import bend, tube
+
+
+def _polygons(rng: np.random.Generator, count: int, n_vertices: int) -> tuple[np.ndarray,
+                                                                           np.ndarray]:
+    """Random polygon sizes (3–8) and corner indices."""
+    sizes = rng.integers(3, 9, size=count)
+    return sizes, rng.integers(0, n_vertices, size=int(sizes.sum()))
+
+
+def test_polygon_corners_undo_the_fan_of_any_sizes() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        sizes, corners = _polygons(rng, int(rng.integers(1, 40)), 500)
+        fan = fan_offsets(sizes)
+        assert fan.shape == (int((sizes - 2).sum()), 3)
+        # The fan is the brute-force one: (c0, cj, cj+1) per polygon, in order.
+        start = np.cumsum(sizes) - sizes
+        expect = [(s, s + j, s + j + 1) for s, k in zip(start, sizes) for j in range(1, k - 1)]
+        np.testing.assert_array_equal(fan, expect)
+        np.testing.assert_array_equal(polygon_corners(corners[fan], sizes), corners)
+
+
+def test_polygon_sizes_that_do_not_fit_the_triangles_are_an_error() -> None:
+    tri = np.array([[0, 1, 2], [0, 2, 3]])
+    with pytest.raises(InvalidMeshError, match="do not split"):
+        polygon_corners(tri, np.array([5]))
+    with pytest.raises(InvalidMeshError, match="do not split"):
+        polygon_corners(tri, np.array([2, 4]))
+    m = MeshData(np.zeros((4, 3)) + np.eye(4, 3), tri, polygon_sizes=np.array([3, 3, 3]))
+    with pytest.raises(InvalidMeshError, match="do not split"):
+        write_mesh(Path("never-written.obj"), m)
+    assert not Path("never-written.obj").exists()
+
+
+OBJ_MIXED = (
+    "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nv 2 1 0\nv 3 0.5 0\nv 1.5 2 0\n"
+    "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvt 0.5 0.5\nvt 0.2 0.8\n"
+    "f 1/1 2/2 3/3 4/4\n"          # a quad
+    "f 2/2 5/5 3/3\n"              # a triangle
+    "f 5/5 7/6 6/1 8/2 3/3\n"      # a pentagon
+)
+
+
+def _face_lines(path: Path) -> list[str]:
+    return [ln for ln in path.read_text().splitlines() if ln.startswith("f ")]
+
+
+def test_obj_keeps_quads_and_ngons_with_their_uvs(tmp_path: Path) -> None:
+    src = tmp_path / "mixed.obj"
+    src.write_text(OBJ_MIXED)
+    m = read_mesh(src)
+    np.testing.assert_array_equal(m.polygon_sizes, [4, 3, 5])
+    assert m.faces.shape == (6, 3) and m.face_texcoords.shape == (6, 3)
+    out = tmp_path / "out.obj"
+    write_mesh(out, m.vertices + 1.0, template=m)
+    assert _face_lines(out) == _face_lines(src)
+    back = read_mesh(out)
+    np.testing.assert_array_equal(back.faces, m.faces)
+    np.testing.assert_array_equal(back.face_texcoords, m.face_texcoords)
+    np.testing.assert_allclose(back.vertices, m.vertices + 1.0, atol=1e-9)
+    # A mesh of triangles stays one: no polygon sizes, the triangles written as they are.
+    tri = tmp_path / "tri.obj"
+    tri.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    assert read_mesh(tri).polygon_sizes is None
+    # Faces given explicitly replace the template's, polygons and all.
+    write_mesh(out, m.vertices, faces=m.faces, template=m)
+    assert len(_face_lines(out)) == 6
+
+
+def test_ply_writes_the_fans() -> None:
+    """PLY keeps triangles: trimesh, which reads it, would split quads its own way."""
+    m = MeshData(np.eye(4, 3), np.array([[0, 1, 2], [0, 2, 3]]), polygon_sizes=np.array([4]))
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d) / "quad.ply"
+        write_mesh(out, m)
+        np.testing.assert_array_equal(read_mesh(out).faces, m.faces)
+
+
+def test_usd_keeps_the_polygons_and_their_uvs(tmp_path: Path) -> None:
+    pytest.importorskip("pxr")
+    src = tmp_path / "mixed.obj"
+    src.write_text(OBJ_MIXED)
+    m = read_mesh(src)
+    out = tmp_path / "out.usda"
+    write_mesh(out, m.vertices, template=m)
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(out))  # held: its prims die with it
+    mesh = UsdGeom.Mesh(stage.GetDefaultPrim())
+    assert list(mesh.GetFaceVertexCountsAttr().Get()) == [4, 3, 5]
+    assert list(mesh.GetFaceVertexIndicesAttr().Get()) == [0, 1, 2, 3, 1, 4, 2, 4, 6, 5, 7, 2]
+    back = read_mesh(out)
+    np.testing.assert_array_equal(back.polygon_sizes, [4, 3, 5])
+    np.testing.assert_array_equal(back.faces, m.faces)
+    np.testing.assert_allclose(back.texcoords[back.face_texcoords],
+                               m.texcoords[m.face_texcoords], atol=1e-6)
+
+
+def _quad_sleeve_obj(path: Path) -> None:
+    """An open tube of quads (r = 6 cm) with per-corner UVs, over the test body's middle."""
+    v, _ = tube(0.06, 0.3, 12, 24, y0=0.15, closed=False)
+    rings, segs = 12, 24
+    lines = [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in v]
+    lines += [f"vt {j / segs:.6g} {i / rings:.6g}" for i in range(rings + 1)
+              for j in range(segs + 1)]
+    for i in range(rings):
+        for j in range(segs):
+            a, b = i * segs + j, i * segs + (j + 1) % segs
+            ta, tb = i * (segs + 1) + j, i * (segs + 1) + j + 1
+            # outward: (a, c, d, b) around the +y axis, as the tube's own triangles
+            q = [(a, ta), (a + segs, ta + segs + 1), (b + segs, tb + segs + 1), (b, tb)]
+            lines.append("f " + " ".join(f"{p + 1}/{t + 1}" for p, t in q))
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_dress_cli_writes_the_garments_quads_back(tmp_path: Path) -> None:
+    body_v, body_f = tube(0.05, 0.6, 60, 40)
+    rest, posed = tmp_path / "rest.obj", tmp_path / "posed.obj"
+    write_mesh(rest, body_v, body_f)
+    write_mesh(posed, bend(body_v, 0.6, 1.0), body_f)
+    garment = tmp_path / "sleeve.obj"
+    _quad_sleeve_obj(garment)
+    out = tmp_path / "dressed.obj"
+    run = subprocess.run(
+        [sys.executable, "-m", "redress", "dress", "--garment", str(garment), "--body-rest",
+         str(rest), "--body-posed", str(posed), "--output", str(out)],
+        capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert _face_lines(out) == _face_lines(garment)
+    dressed, source = read_mesh(out), read_mesh(garment)
+    np.testing.assert_array_equal(dressed.polygon_sizes, np.full(12 * 24, 4))
+    # the garment moved with the bend, its UVs stayed
+    assert np.abs(dressed.vertices - source.vertices).max() > 0.01
+    np.testing.assert_array_equal(dressed.face_texcoords, source.face_texcoords)
+
+
+def test_sequence_sinks_keep_the_templates_polygons(tmp_path: Path) -> None:
+    from redress.io import open_frame_sink
+
+    src = tmp_path / "mixed.obj"
+    src.write_text(OBJ_MIXED)
+    m = read_mesh(src)
+    frames = [m.vertices + 0.01 * k for k in range(3)]
+    with open_frame_sink(tmp_path / "frames", m.faces, template=m) as sink:
+        for f in frames:
+            sink.append(f)
+    written = sorted((tmp_path / "frames").glob("frame_*.obj"))
+    assert len(written) == 3 and all(_face_lines(p) == _face_lines(src) for p in written)
+    if importlib.util.find_spec("pxr") is not None:  # usd-core installed
+        with open_frame_sink(tmp_path / "seq.usda", m.faces, template=m) as sink:
+            for f in frames:
+                sink.append(f)
+        np.testing.assert_array_equal(read_mesh(tmp_path / "seq.usda").polygon_sizes, [4, 3, 5])
