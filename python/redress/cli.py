@@ -260,15 +260,18 @@ def _cmd_report(args: argparse.Namespace) -> int:
         results[label], sds[label] = v, signed_distance(body_v, body_f, v)[0] * scale
         figs[label] = fig
     gname, pose = Path(args.garment).stem, Path(args.body_posed).stem
+    uv = (garment.texcoords, garment.face_texcoords) if garment.has_uv else None
     if args.compare:
         html = compare_report(
             args.out, (body_v, body_f), (garment.vertices, garment.faces), results, sds,
             figures={k: _table_figures(f, None) for k, f in figs.items()},
-            garment=gname, pose=pose, max_ratio=args.max_strain)
+            garment=gname, pose=pose, max_ratio=args.max_strain, uv=uv)
     else:
         label = labels[0]
+        texcoords, face_texcoords = uv if uv is not None else (None, None)
         maps = maps_of(garment.vertices, results[label], garment.faces, sds[label],
-                       np.zeros(len(garment.vertices), bool))
+                       np.zeros(len(garment.vertices), bool), texcoords=texcoords,
+                       face_texcoords=face_texcoords)
         html = write_fit_report(args.out, [ReportEntry(
             gname, pose, maps, body_v, body_f, _table_figures(figs[label], None))],
             max_ratio=args.max_strain)

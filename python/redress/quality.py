@@ -57,7 +57,8 @@ def signed_distance(
 
 
 def fit_maps(result: DressResult) -> FitMaps:
-    """Per-vertex fit maps of a dressed result (curvature, strain, signed distance).
+    """Per-vertex fit maps of a dressed result (curvature, strain, signed distance; with
+    the garment's UVs, the strain along its pattern's threads).
 
     Stretch is measured against the garment as given (``binding.rest_vertices``); the cusp
     share against the repaired rest garment (``binding.bound_vertices``).
@@ -67,7 +68,11 @@ def fit_maps(result: DressResult) -> FitMaps:
     sd = sd * b.unit_scale  # metres, whatever the meshes' unit
     from .report.fit_report import fit_maps as _fit_maps
 
-    maps = _fit_maps(b.rest_vertices, result.vertices, b.connected_faces, sd, result.pinched)
+    g = getattr(b, "garment", None)
+    uv = ((g.texcoords, g.face_texcoords) if g is not None and g.has_uv
+          and len(g.face_texcoords) == len(b.connected_faces) else (None, None))
+    maps = _fit_maps(b.rest_vertices, result.vertices, b.connected_faces, sd, result.pinched,
+                     texcoords=uv[0], face_texcoords=uv[1])
     maps.cusp_share = cusp_share(b.bound_vertices, result.vertices, b.connected_faces)
     return maps
 

@@ -3,7 +3,8 @@
 Per garment/pose entry :func:`write_fit_report` writes, into ``out_dir``:
 
 * ``<garment>__<pose>.npz``: the maps (:meth:`FitMaps.save_npz`);
-* ``<garment>__<pose>_{curvature,strain,clearance}.png``: front/back/side renderings;
+* ``<garment>__<pose>_{curvature,strain,clearance}.png``: front/back/side renderings, and
+  ``_{strain_u,strain_v}.png`` (stretch along the pattern's threads) for a garment with UVs;
 * ``<garment>__<pose>.ply``: binary PLY of the garment coloured by strain;
 * ``<garment>__<pose>.glb``: garment coloured by strain + body grey (needs ``redress.io.glb``);
 
@@ -16,7 +17,7 @@ import os
 import re
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from io import BytesIO
 from pathlib import Path
 
@@ -35,6 +36,7 @@ from redress.report.colormap import (
     strain_scale,
 )
 from redress.report.curvature import curvature_deg, cusp_share
+from redress.report.fabric_strain import fabric_strain, face_to_vertex
 from redress.report.html import write_html
 from redress.report.render import ViewRenderer, figure_png
 from redress.report.strain import edge_stretch, edges, stretch_summary, vertex_stretch
@@ -51,6 +53,8 @@ __all__ = [
 ]
 
 MAPS = ("curvature", "strain", "clearance")
+#: Maps added for a garment with UVs (:mod:`redress.report.fabric_strain`).
+FABRIC_MAPS = ("strain_u", "strain_v")
 
 
 @dataclass
@@ -69,6 +73,11 @@ class FitMaps:
     signed_distance : (n,) float64, metres to the posed body surface, negative inside.
     pinched : (n,) bool, vertices the core reports as pinched between body parts.
     cusp_share : float, fraction of interior edges whose dihedral angle grew > 45 deg.
+    strain_u, strain_v : (n,) float64 or None, signed stretch of a thread along the
+        pattern's ``u`` / ``v`` axis (weft / warp with the grain along ``v``), the rest-area
+        weighted mean over the vertex's triangles (:func:`~redress.report.fabric_strain.
+        fabric_strain`); NaN where no triangle has usable UVs; ``None`` without UVs.
+    shear_deg : (n,) float64 or None, change of the angle between those threads, degrees.
     """
 
     vertices: np.ndarray
@@ -80,6 +89,14 @@ class FitMaps:
     signed_distance: np.ndarray
     pinched: np.ndarray
     cusp_share: float = 0.0
+    strain_u: np.ndarray | None = None
+    strain_v: np.ndarray | None = None
+    shear_deg: np.ndarray | None = None
+
+    @property
+    def map_names(self) -> tuple[str, ...]:
+        """The maps a report pictures: :data:`MAPS`, and :data:`FABRIC_MAPS` with UVs."""
+        return MAPS + (FABRIC_MAPS if self.strain_u is not None else ())
 
     def save_npz(self, path: str | os.PathLike) -> Path:
         """Save all maps to a compressed ``.npz`` (atomically); keys are the field names."""
@@ -90,6 +107,8 @@ class FitMaps:
                 "vertices", "faces", "curvature_deg", "stretch", "edge_stretch", "edges",
                 "signed_distance", "pinched",
             )},
+            **{k: getattr(self, k) for k in ("strain_u", "strain_v", "shear_deg")
+               if getattr(self, k) is not None},
             cusp_share=np.float64(self.cusp_share),
         )
         return write_bytes_atomic(path, buf.getvalue())
@@ -102,6 +121,8 @@ def fit_maps(
     signed_distance: np.ndarray,
     pinched: np.ndarray,
     cusp_threshold_deg: float = 45.0,
+    texcoords: np.ndarray | None = None,
+    face_texcoords: np.ndarray | None = None,
 ) -> FitMaps:
     """Compute the fit maps of a posed garment.
 
@@ -116,6 +137,9 @@ def fit_maps(
     pinched : (n,) bool
     cusp_threshold_deg : float
         Dihedral growth counted by :func:`~redress.report.curvature.cusp_share`.
+    texcoords, face_texcoords : (k, 2) float64, (m, 3) int, optional
+        The garment's UVs: with them, the strain along the pattern's threads
+        (:attr:`FitMaps.strain_u`, :attr:`FitMaps.strain_v`, :attr:`FitMaps.shear_deg`).
     """
     rest, f = as_mesh(rest_garment_vertices, faces)
     v, _ = as_mesh(vertices, f)
@@ -127,11 +151,18 @@ def fit_maps(
             raise MeshMismatchError(f"{name} has {len(arr)} rows for {n} garment vertices")
     e = edges(f)
     es = edge_stretch(rest, v, e)
-    return FitMaps(
+    maps = FitMaps(
         vertices=v, faces=f, curvature_deg=curvature_deg(v, f),
         stretch=vertex_stretch(es, e, n), edge_stretch=es, edges=e,
         signed_distance=sd, pinched=pin, cusp_share=cusp_share(rest, v, f, cusp_threshold_deg),
     )
+    if texcoords is not None and face_texcoords is not None:
+        su, sv, shear = fabric_strain(rest, v, f, texcoords, face_texcoords)
+        area = 0.5 * np.linalg.norm(np.cross(rest[f[:, 1]] - rest[f[:, 0]],
+                                             rest[f[:, 2]] - rest[f[:, 0]]), axis=1)
+        maps.strain_u, maps.strain_v, maps.shear_deg = (
+            face_to_vertex(x, f, n, area) for x in (su, sv, shear))
+    return maps
 
 
 @dataclass
@@ -166,23 +197,34 @@ def summary_row(garment: str, pose: str, maps: FitMaps, figures: Mapping | None 
         "stretch_p99_pct": 100 * s["p99"], "stretch_max_pct": 100 * s["max"],
         "cusp_pct": 100 * maps.cusp_share,
     }
+    for key, values in (("strain_u_p99_pct", maps.strain_u), ("strain_v_p99_pct", maps.strain_v)):
+        finite = values[np.isfinite(values)] if values is not None else np.empty(0)
+        if finite.size:
+            row[key] = 100 * float(np.percentile(np.maximum(finite, 0.0), 99))
     row.update(figures or {})
     return row
 
 
 def _scales(max_ratio: float) -> dict[str, ColorScale]:
-    return {"curvature": curvature_scale(), "strain": strain_scale(max_ratio),
-            "clearance": clearance_scale()}
+    strain = strain_scale(max_ratio)
+    thread = replace(strain, label="thread length / rest length (%)")
+    return {"curvature": curvature_scale(), "strain": strain, "clearance": clearance_scale(),
+            "strain_u": thread, "strain_v": thread}
 
 
 def _map_colors(maps: FitMaps, scales: Mapping[str, ColorScale]) -> dict[str, np.ndarray]:
-    return {
+    colors = {
         "curvature": scales["curvature"].colors(maps.curvature_deg),
         "strain": mark_pinched(scales["strain"].colors(100 * (1 + maps.stretch)), maps.pinched),
         "clearance": mark_pinched(
             scales["clearance"].colors(1000 * maps.signed_distance), maps.pinched
         ),
     }
+    for name in FABRIC_MAPS:
+        values = getattr(maps, name)
+        if values is not None:
+            colors[name] = mark_pinched(scales[name].colors(100 * (1 + values)), maps.pinched)
+    return colors
 
 
 def _legend(max_ratio: float) -> dict[str, str]:
@@ -194,6 +236,10 @@ def _legend(max_ratio: float) -> dict[str, str]:
         "Magenta: pinched vertices.",
         "clearance": "Signed distance of garment vertices to the posed body, -10..+30 mm; red "
         "= inside the body. Magenta: pinched vertices.",
+        **{name: f"Stretch of a thread along the pattern's {axis} axis ({thread} with the "
+           f"grain along v), l/l0, mean over the vertex's triangles; bands of 5 % from 100 % "
+           f"to {100 * max_ratio:.0f} %; grey: no usable UVs. Magenta: pinched vertices."
+           for name, axis, thread in (("strain_u", "u", "weft"), ("strain_v", "v", "warp"))},
     }
 
 
@@ -268,7 +314,7 @@ def write_fit_report(
         colors = _map_colors(maps, scales)
         renderer = ViewRenderer(entry.body_vertices, entry.body_faces, maps.vertices,
                                 maps.faces, views, size)
-        for name in MAPS:
+        for name in maps.map_names:
             png = f"{stem}_{name}.png"
             caption = f"{entry.garment} / {entry.pose}: {name}"
             figure_png(out / png, renderer.images(colors[name]), caption, scales[name],
@@ -297,6 +343,7 @@ def compare_report(
     size: tuple[int, int] = (512, 768),
     title: str | None = None,
     notes: str = "",
+    uv: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Path:
     """Side-by-side report of several results (e.g. redress vs another tool) for one pose.
 
@@ -308,6 +355,8 @@ def compare_report(
     signed_distances : label -> (n,) metres to the posed body, negative inside.
     pinched : label -> (n,) bool (default: none pinched).
     figures : label -> quality figures for the summary row (see :class:`ReportEntry`).
+    uv : (texcoords (k, 2), face_texcoords (m, 3)) of the garment, optional: with them the
+        maps of the strain along the pattern's threads too.
 
     Writes ``<garment>__<pose>__<label>.npz`` per result, one
     ``compare__<garment>__<pose>_<map>.png`` per map holding every result's views side by
@@ -319,22 +368,25 @@ def compare_report(
     rest_v, faces = rest_garment
     scales, legend = _scales(max_ratio), _legend(max_ratio)
     stem = f"{_safe(garment)}__{_safe(pose)}"
-    rows, pictures = [], {name: [] for name in MAPS}
+    names = MAPS + (FABRIC_MAPS if uv is not None else ())
+    rows, pictures = [], {name: [] for name in names}
     captions: list[str] = []
     for label, verts in results.items():
         if label not in signed_distances:
             raise MeshMismatchError(f"no signed distances given for result {label!r}")
         pin = (pinched or {}).get(label, np.zeros(len(verts), bool))
-        maps = fit_maps(rest_v, verts, faces, signed_distances[label], pin)
+        texcoords, face_texcoords = uv if uv is not None else (None, None)
+        maps = fit_maps(rest_v, verts, faces, signed_distances[label], pin,
+                        texcoords=texcoords, face_texcoords=face_texcoords)
         maps.save_npz(out / f"{stem}__{_safe(label)}.npz")
         colors = _map_colors(maps, scales)
         renderer = ViewRenderer(body_v, body_f, maps.vertices, maps.faces, views, size)
-        for name in MAPS:
+        for name in names:
             pictures[name].extend(renderer.images(colors[name]))
         captions.extend(f"{label}: {view}" for view in views)
         rows.append(summary_row(garment, f"{pose} [{label}]", maps, (figures or {}).get(label)))
     images = []
-    for name in MAPS:
+    for name in names:
         png = f"compare__{stem}_{name}.png"
         caption = f"{garment} / {pose}: {name} ({' vs '.join(results)})"
         figure_png(out / png, pictures[name], caption, scales[name], legend[name], captions)

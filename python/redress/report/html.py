@@ -20,6 +20,8 @@ COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("pinched_count", "pinched count", "{:d}"),
     ("stretch_p99_pct", "stretch p99 (%)", "{:.2f}"),
     ("stretch_max_pct", "stretch max (%)", "{:.2f}"),
+    ("strain_u_p99_pct", "u thread stretch p99 (%)", "{:.2f}"),
+    ("strain_v_p99_pct", "v thread stretch p99 (%)", "{:.2f}"),
     ("clearance_error_mm", "clearance error (mm)", "{:.2f}"),
     ("cusp_pct", "cusp measure (%)", "{:.3f}"),
     ("timings_ms", "timings (ms)", "{:.1f}"),
