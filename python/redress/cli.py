@@ -15,6 +15,7 @@ import math
 import os
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from contextlib import ExitStack, suppress
 from importlib import resources
@@ -1012,12 +1013,20 @@ def _check_inputs_kept(args: argparse.Namespace) -> None:
                                          "would overwrite the input")
 
 
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file=None, line: str | None = None) -> None:
+    sys.stderr.write("redress: warning: " + " ".join(str(message).split()) + "\n")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``redress`` command line; return the exit code (0 ok, 2 error, 130 Ctrl-C)."""
     args = _parser().parse_args(argv)
     try:
-        _check_inputs_kept(args)
-        return int(args.run(args))
+        with warnings.catch_warnings():
+            # A warning is a line of the tool's, as its errors are, not a traceback's.
+            warnings.showwarning = _show_warning
+            _check_inputs_kept(args)
+            return int(args.run(args))
     except RedressError as exc:
         msg = str(exc)
     except OSError as exc:

@@ -50,6 +50,9 @@ class GlbMesh:
         Absolute positions per animation frame.
     frame_times : (k,) float seconds or None
         Time of each frame; defaults to ``arange(k) / 24``.
+    uv : (n, 2) float or None
+        Per-vertex UVs (OBJ convention, ``v`` up; written as glTF's ``TEXCOORD_0``, whose
+        ``v`` runs down).
     """
 
     name: str
@@ -58,6 +61,7 @@ class GlbMesh:
     colors: np.ndarray | None = None
     morph_frames: np.ndarray | None = None
     frame_times: np.ndarray | None = None
+    uv: np.ndarray | None = None
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -168,6 +172,13 @@ def write_glb(path: str | os.PathLike[str], meshes: list[GlbMesh],
         if m.colors is not None:
             attrs["COLOR_0"] = b.add(_rgba8(m.colors, n, m.name), _UBYTE, "VEC4", _ARRAY_BUFFER,
                                      normalized=True)
+        if m.uv is not None:
+            uv = np.asarray(m.uv, dtype=np.float64)
+            if uv.shape != (n, 2) or not np.isfinite(uv).all():
+                raise MeshMismatchError(f"glb mesh {m.name!r}: uv must be finite ({n}, 2), "
+                                        f"got {uv.shape}")
+            attrs["TEXCOORD_0"] = b.add(np.c_[uv[:, 0], 1.0 - uv[:, 1]].astype(np.float32),
+                                        _FLOAT, "VEC2", _ARRAY_BUFFER)
         prim = {"attributes": attrs, "material": int(m.colors is not None), "mode": 4,
                 "indices": b.add(faces.astype(np.uint32).ravel(), _UINT, "SCALAR",
                                  _ELEMENT_ARRAY_BUFFER, True)}
