@@ -431,8 +431,8 @@ def test_report_and_compare(tmp_path: Path) -> None:
     rdir = tmp_path / "rep"
     assert main(["report", *common, "--result", str(ours), "--out", str(rdir),
                  "--self-contact", str(DATA / "run01_selfcontact.npy")]) == 0
-    # curvature, strain, clearance, and the garment's UVs give the u and v thread strain
-    assert len(_images_exist(rdir / "report.html")) == 5
+    # curvature, strain, clearance, and the garment's UVs give the u, v thread strain, shear
+    assert len(_images_exist(rdir / "report.html")) == 6
     assert "inside" in json.loads((rdir / "figures.json").read_text())["figures"]["ours"]
     cdir = tmp_path / "cmp"
     assert main(["report", *common, "--compare", str(ours), str(other), "--labels", "redress",
@@ -485,7 +485,7 @@ def test_demo_quick(tmp_path: Path, capsys) -> None:
         assert stem.split("__")[0] in table
         assert (out / f"{stem}.obj").is_file()
         assert "figures" in json.loads((out / f"{stem}.json").read_text())
-    assert len(_images_exist(out / "report.html")) == 2 * 5  # both garments have UVs
+    assert len(_images_exist(out / "report.html")) == 2 * 6  # both garments have UVs
     assert "report:" in table
 
 

@@ -142,6 +142,7 @@ def test_dressed_garment_maps_and_report_show_the_thread_strain(tmp_path: Path) 
                             views=("front",), size=(96, 128))
     text = html.read_text()
     assert "u thread stretch p99" in text and "sportsuit__fight01_strain_v.png" in text
+    assert "sportsuit__fight01_shear.png" in text and "thread shear p99" in text
     assert (tmp_path / "sportsuit__fight01_strain_u.png").is_file()
     saved = np.load(tmp_path / "sportsuit__fight01.npz")
     np.testing.assert_array_equal(saved["strain_v"], maps.strain_v)

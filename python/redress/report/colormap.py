@@ -24,6 +24,7 @@ __all__ = [
     "curvature_colors",
     "curvature_scale",
     "mark_pinched",
+    "shear_scale",
     "strain_colors",
     "strain_scale",
 ]
@@ -74,6 +75,11 @@ def strain_scale(max_ratio: float = 1.2, band: float = 0.05, cmap: str = "turbo"
 def curvature_scale(vmax_deg: float = 90.0, cmap: str = "magma") -> ColorScale:
     """Curvature scale, 0 to ``vmax_deg`` degrees."""
     return ColorScale(matplotlib.colormaps[cmap], 0.0, vmax_deg, "curvature (deg)")
+
+
+def shear_scale(vmax_deg: float = 30.0, cmap: str = "viridis") -> ColorScale:
+    """Shear scale: how far the angle between a pattern's threads moved, 0 to ``vmax_deg``."""
+    return ColorScale(matplotlib.colormaps[cmap], 0.0, vmax_deg, "thread angle change (deg)")
 
 
 def clearance_scale(vmin_mm: float = -10.0, vmax_mm: float = 30.0) -> ColorScale:

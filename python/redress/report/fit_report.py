@@ -4,7 +4,8 @@ Per garment/pose entry :func:`write_fit_report` writes, into ``out_dir``:
 
 * ``<garment>__<pose>.npz``: the maps (:meth:`FitMaps.save_npz`);
 * ``<garment>__<pose>_{curvature,strain,clearance}.png``: front/back/side renderings, and
-  ``_{strain_u,strain_v}.png`` (stretch along the pattern's threads) for a garment with UVs;
+  ``_{strain_u,strain_v,shear}.png`` (stretch along the pattern's threads, and the change of
+  the angle between them) for a garment with UVs;
 * ``<garment>__<pose>.ply``: binary PLY of the garment coloured by strain;
 * ``<garment>__<pose>.glb``: garment coloured by strain + body grey (needs ``redress.io.glb``);
 
@@ -33,6 +34,7 @@ from redress.report.colormap import (
     clearance_scale,
     curvature_scale,
     mark_pinched,
+    shear_scale,
     strain_scale,
 )
 from redress.report.curvature import curvature_deg, cusp_share
@@ -54,7 +56,7 @@ __all__ = [
 
 MAPS = ("curvature", "strain", "clearance")
 #: Maps added for a garment with UVs (:mod:`redress.report.fabric_strain`).
-FABRIC_MAPS = ("strain_u", "strain_v")
+FABRIC_MAPS = ("strain_u", "strain_v", "shear")
 
 
 @dataclass
@@ -186,8 +188,9 @@ def summary_row(garment: str, pose: str, maps: FitMaps, figures: Mapping | None 
     """Summary-table row: values derived from ``maps``, overridden by ``figures``.
 
     Derived: inside count (signed distance < 0), pinched count, stretch p99/max of the
-    positive edge stretch (%), cusp measure (%). Clearance error and timings come only
-    from ``figures``.
+    positive edge stretch (%), cusp measure (%); with UVs, the p99 over vertices of the
+    positive u and v thread stretch (%) and of the thread shear's magnitude (deg).
+    Clearance error and timings come only from ``figures``.
     """
     s = stretch_summary(maps.edge_stretch)
     row = {
@@ -201,6 +204,8 @@ def summary_row(garment: str, pose: str, maps: FitMaps, figures: Mapping | None 
         finite = values[np.isfinite(values)] if values is not None else np.empty(0)
         if finite.size:
             row[key] = 100 * float(np.percentile(np.maximum(finite, 0.0), 99))
+    if maps.shear_deg is not None and np.isfinite(maps.shear_deg).any():
+        row["shear_p99_deg"] = float(np.nanpercentile(np.abs(maps.shear_deg), 99))
     row.update(figures or {})
     return row
 
@@ -209,7 +214,7 @@ def _scales(max_ratio: float) -> dict[str, ColorScale]:
     strain = strain_scale(max_ratio)
     thread = replace(strain, label="thread length / rest length (%)")
     return {"curvature": curvature_scale(), "strain": strain, "clearance": clearance_scale(),
-            "strain_u": thread, "strain_v": thread}
+            "strain_u": thread, "strain_v": thread, "shear": shear_scale()}
 
 
 def _map_colors(maps: FitMaps, scales: Mapping[str, ColorScale]) -> dict[str, np.ndarray]:
@@ -220,10 +225,13 @@ def _map_colors(maps: FitMaps, scales: Mapping[str, ColorScale]) -> dict[str, np
             scales["clearance"].colors(1000 * maps.signed_distance), maps.pinched
         ),
     }
-    for name in FABRIC_MAPS:
+    for name in ("strain_u", "strain_v"):
         values = getattr(maps, name)
         if values is not None:
             colors[name] = mark_pinched(scales[name].colors(100 * (1 + values)), maps.pinched)
+    if maps.shear_deg is not None:
+        colors["shear"] = mark_pinched(scales["shear"].colors(np.abs(maps.shear_deg)),
+                                       maps.pinched)
     return colors
 
 
@@ -240,6 +248,9 @@ def _legend(max_ratio: float) -> dict[str, str]:
            f"grain along v), l/l0, mean over the vertex's triangles; bands of 5 % from 100 % "
            f"to {100 * max_ratio:.0f} %; grey: no usable UVs. Magenta: pinched vertices."
            for name, axis, thread in (("strain_u", "u", "weft"), ("strain_v", "v", "warp"))},
+        "shear": "How far the angle between the pattern's u and v threads moved from its rest "
+        "value (bias stretch), degrees, mean over the vertex's triangles; 0-30 deg (clipped "
+        "above); grey: no usable UVs. Magenta: pinched vertices.",
     }
 
 

@@ -22,6 +22,7 @@ COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("stretch_max_pct", "stretch max (%)", "{:.2f}"),
     ("strain_u_p99_pct", "u thread stretch p99 (%)", "{:.2f}"),
     ("strain_v_p99_pct", "v thread stretch p99 (%)", "{:.2f}"),
+    ("shear_p99_deg", "thread shear p99 (deg)", "{:.1f}"),
     ("clearance_error_mm", "clearance error (mm)", "{:.2f}"),
     ("cusp_pct", "cusp measure (%)", "{:.3f}"),
     ("timings_ms", "timings (ms)", "{:.1f}"),
