@@ -705,7 +705,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
                       else f"open ({m['open_edges']} border edges)")
             print(f"  mesh: {m['vertices']} vertices, {m['triangles']} triangles, "
                   f"{m['pieces']} piece{'s' if m['pieces'] != 1 else ''}, "
-                  f"{'UVs' if m['uvs'] else 'no UVs'}, {closed}")
+                  f"{_uv_words(m)}, {closed}")
             h = m["height_if"]
             print(f"  size {' x '.join(f'{x:.4g}' for x in m['size'])} (file units): "
                   f"{h['m']:.3g} m tall if in metres, {h['cm']:.3g} m if in centimetres, "
@@ -1011,6 +1011,15 @@ def _check_inputs_kept(args: argparse.Namespace) -> None:
             if _same_file(out, src):
                 raise InvalidOptionError(f"{flag} {out} is also the {in_flag} input: writing it "
                                          "would overwrite the input")
+
+
+def _uv_words(facts: dict) -> str:
+    """How ``redress inspect`` says what a mesh's UVs are."""
+    if not facts["uvs"]:
+        return "no UVs"
+    if facts.get("uvs_per_vertex"):
+        return "UVs (one per vertex)"
+    return "UVs (seams through vertices: a .glb/.gltf output drops them)"
 
 
 def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,

@@ -35,6 +35,12 @@ def _mesh_facts(path: Path) -> dict[str, Any]:
         # As a single garment (before seams are welded): dressed through a proxy by default.
         "proxy": bool(len(m.vertices) > DEFAULT_PROXY_ABOVE),
     }
+    if m.has_uv:
+        from .io.vertex_uv import per_vertex_uv
+
+        # glTF stores one UV per vertex: a seam through a vertex is lost there.
+        facts["uvs_per_vertex"] = per_vertex_uv(len(m.vertices), m.faces, m.texcoords,
+                                                m.face_texcoords) is not None
     if m.polygon_sizes is not None:
         # Faces of more than three corners: dressed as their fans, written back as they are.
         sizes, counts = np.unique(m.polygon_sizes, return_counts=True)

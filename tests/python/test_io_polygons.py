@@ -168,3 +168,12 @@ def test_sequence_sinks_keep_the_templates_polygons(tmp_path: Path) -> None:
             for f in frames:
                 sink.append(f)
         np.testing.assert_array_equal(read_mesh(tmp_path / "seq.usda").polygon_sizes, [4, 3, 5])
+
+
+def test_inspect_counts_the_polygons(tmp_path: Path) -> None:
+    from redress.inspect_file import inspect_file
+
+    src = tmp_path / "mixed.obj"
+    src.write_text(OBJ_MIXED)
+    facts = inspect_file(src)["mesh"]
+    assert facts["polygons"] == {3: 1, 4: 1, 5: 1} and facts["triangles"] == 6

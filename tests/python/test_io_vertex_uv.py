@@ -82,3 +82,16 @@ def test_cli_says_a_warning_in_one_line(tmp_path: Path, capsys) -> None:
     err = capsys.readouterr().err
     assert f"redress: warning: {out}: UVs not written" in err and "Warning:" not in err
     assert out.is_file()
+
+
+def test_inspect_says_whether_a_gltf_output_keeps_the_uvs(tmp_path: Path, capsys) -> None:
+    from redress.cli import main
+    from redress.inspect_file import inspect_file
+
+    per_vertex, seam = tmp_path / "per_vertex.obj", tmp_path / "seam.obj"
+    write_mesh(per_vertex, _grid(seam=False))
+    write_mesh(seam, _grid(seam=True))
+    assert inspect_file(per_vertex)["mesh"]["uvs_per_vertex"] is True
+    assert inspect_file(seam)["mesh"]["uvs_per_vertex"] is False
+    assert main(["inspect", str(seam)]) == 0
+    assert "seams through vertices" in capsys.readouterr().out
