@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from redress.errors import InvalidMeshError
 from redress.io import MeshData, read_mesh, write_mesh
-from redress.io.polygons import fan_offsets, polygon_corners
+from redress.io.polygons import collapsed_corners, fan_offsets, polygon_corners
 from shapes import bend, tube
 
 
@@ -177,3 +177,57 @@ def test_inspect_counts_the_polygons(tmp_path: Path) -> None:
     src.write_text(OBJ_MIXED)
     facts = inspect_file(src)["mesh"]
     assert facts["polygons"] == {3: 1, 4: 1, 5: 1} and facts["triangles"] == 6
+
+
+def test_a_triangle_stored_as_a_quad_is_read_as_the_triangle(tmp_path: Path) -> None:
+    """Issue: some exporters write a triangle as (a, b, c, c); its fan's second triangle
+    repeats a vertex and the whole garment was refused as degenerate."""
+    rng = np.random.default_rng(5)
+    sizes, corners = _polygons(rng, 30, 200)
+    # collapse one corner of every other polygon of more than three corners
+    start = np.cumsum(sizes) - sizes
+    hit = [k for k in range(len(sizes)) if sizes[k] > 3][::2]
+    for k in hit:
+        corners[start[k] + 2] = corners[start[k] + 1]
+    keep = ~collapsed_corners(corners, sizes)
+    assert (~keep).sum() >= len(hit)  # the collapsed ones (and any repeat rng made)
+    # brute force: a polygon's corner is dropped when it equals the one before it
+    for s0, n in zip(start, sizes):
+        poly = corners[s0:s0 + n]
+        dropped = [poly[j] == poly[j - 1] for j in range(n)]
+        if n > 3 and n - sum(dropped) >= 3:
+            np.testing.assert_array_equal(~keep[s0:s0 + n], dropped)
+        else:
+            assert keep[s0:s0 + n].all()
+    src = tmp_path / "collapsed.obj"
+    src.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nvt 0 0\nvt 1 0\nvt 1 1\n"
+                   "vt 0 1\nf 1/1 2/2 3/3 3/3\nf 1/1 3/3 4/4\nf 2/2 5/1 5/1 5/1 3/3\n")
+    m = read_mesh(src)
+    np.testing.assert_array_equal(m.faces, [[0, 1, 2], [0, 2, 3], [1, 4, 2]])
+    np.testing.assert_array_equal(m.face_texcoords, [[0, 1, 2], [0, 2, 3], [1, 0, 2]])
+    assert m.polygon_sizes is None  # every face is a triangle once read
+    # A polygon of fewer than three distinct corners keeps them all: degenerate as stored,
+    # for the binding to refuse by name ("repeats a vertex").
+    (tmp_path / "flat.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 2 2\n")
+    np.testing.assert_array_equal(read_mesh(tmp_path / "flat.obj").faces, [[0, 1, 1]] * 2)
+
+
+def test_usd_triangle_stored_as_a_quad_keeps_its_face_varying_uvs(tmp_path: Path) -> None:
+    pytest.importorskip("pxr")
+    from pxr import Sdf, Usd, UsdGeom
+
+    stage = Usd.Stage.CreateNew(str(tmp_path / "q.usda"))
+    m = UsdGeom.Mesh.Define(stage, "/m")
+    m.CreatePointsAttr([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)])
+    m.CreateFaceVertexCountsAttr([4, 3])
+    m.CreateFaceVertexIndicesAttr([0, 1, 2, 2, 0, 2, 3])
+    st = UsdGeom.PrimvarsAPI(m).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray,
+                                              UsdGeom.Tokens.faceVarying)
+    st.Set([(0.0, 0.0), (0.1, 0.0), (0.2, 0.0), (0.3, 0.0), (0.4, 0.0), (0.5, 0.0), (0.6, 0.0)])
+    stage.Save()
+    r = read_mesh(tmp_path / "q.usda")
+    np.testing.assert_array_equal(r.faces, [[0, 1, 2], [0, 2, 3]])
+    assert r.polygon_sizes is None
+    # the dropped corner was the fourth of the first face: UVs 0.0 0.1 0.2 | 0.4 0.5 0.6
+    np.testing.assert_allclose(r.texcoords[r.face_texcoords][:, :, 0],
+                               [[0.0, 0.1, 0.2], [0.4, 0.5, 0.6]], atol=1e-6)

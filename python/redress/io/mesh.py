@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import InvalidMeshError, MeshFormatError, MeshMismatchError
 from .atomic import atomic_write
-from .polygons import fan_offsets, polygon_corners
+from .polygons import collapsed_corners, fan_offsets, polygon_corners
 from .vertex_uv import per_vertex_uv
 
 __all__ = ["MESH_SUFFIXES", "WRITE_SUFFIXES", "MeshData", "check_same_triangles", "read_mesh",
@@ -280,9 +280,17 @@ def _read_obj(path: Path) -> MeshData:
     if use_uv:
         ti = _resolve(raw_t, np.repeat(np.asarray(f_nt), counts), len(texcoords), "texcoord",
                       rep_lineno, path)
+    counts = np.asarray(counts, dtype=np.int64)
+    drop = collapsed_corners(vi, counts)
+    if drop.any():
+        poly = np.repeat(np.arange(len(counts)), counts)
+        counts = counts - np.bincount(poly, drop, len(counts)).astype(np.int64)
+        vi = vi[~drop]
+        if use_uv:
+            ti = ti[~drop]
     corner = fan_offsets(counts)
     faces = vi[corner]
-    sizes = np.asarray(counts, dtype=np.int64) if int(np.max(counts)) > 3 else None
+    sizes = counts if int(np.max(counts)) > 3 else None
     mesh = MeshData(vertices, faces, texcoords, ti[corner] if use_uv else None, None, path,
                     sizes)
     validate_mesh(mesh.vertices, mesh.faces, str(path))

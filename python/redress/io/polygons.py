@@ -12,7 +12,7 @@ import numpy as np
 
 from ..errors import InvalidMeshError
 
-__all__ = ["fan_offsets", "polygon_corners"]
+__all__ = ["collapsed_corners", "fan_offsets", "polygon_corners"]
 
 
 def fan_offsets(sizes: np.ndarray) -> np.ndarray:
@@ -61,3 +61,26 @@ def polygon_corners(triangles: np.ndarray, sizes: np.ndarray, what: str = "mesh"
     j = np.arange(len(t))[rest] - first[poly]  # 1 … size−3
     out[start[poly] + 2 + j] = t[rest, 2]
     return out
+
+
+def collapsed_corners(corners: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """Which corners ``(Σ sizes,) bool`` of polygons of more than three corners repeat the
+    corner before them (cyclically): a triangle stored as a quad ``(a, b, c, c)``, as some
+    exporters write them. Dropping them leaves the polygon the file means; a polygon left
+    with fewer than three corners keeps them all (it is degenerate, and refused as such).
+
+    Parameters
+    ----------
+    corners : (Σ sizes,) int
+        Vertex index of each corner, polygon after polygon.
+    sizes : (p,) int
+    """
+    c = np.asarray(corners)
+    sizes = np.asarray(sizes, dtype=np.int64)
+    poly = np.repeat(np.arange(len(sizes)), sizes)
+    start = np.cumsum(sizes) - sizes
+    local = np.arange(len(c)) - start[poly]
+    prev = start[poly] + (local - 1) % sizes[poly]
+    drop = (c == c[prev]) & (sizes[poly] > 3)
+    left = sizes - np.bincount(poly, drop, len(sizes)).astype(np.int64)
+    return drop & (left[poly] >= 3)

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import InvalidMeshError, InvalidOptionError, MeshFormatError, MeshMismatchError
 from .atomic import FrameFileWriter, atomic_write
-from .polygons import fan_offsets, polygon_corners
+from .polygons import collapsed_corners, fan_offsets, polygon_corners
 
 __all__ = ["USD_SUFFIXES", "UsdaWriter", "read_usd_frames", "read_usd_mesh", "usd_identifier",
            "write_usda"]
@@ -318,6 +318,12 @@ def read_usd_mesh(path: str | os.PathLike[str]):
     if (counts < 3).any() or counts.sum() != len(corners):
         raise MeshFormatError(f"{p}: {mesh.GetPath()} face counts do not match its "
                               f"{len(corners)} face vertex indices")
+    # A polygon's corner that repeats the one before it is dropped (a triangle as a quad).
+    keep = ~collapsed_corners(corners, counts)
+    counts = counts - np.bincount(np.repeat(np.arange(len(counts)), counts), ~keep,
+                                  len(counts)).astype(np.int64)
+    n_stored = len(corners)
+    corners = corners[keep]
     # Corner positions of each triangle of the fans, as offsets into `corners`.
     tri = fan_offsets(counts)
     faces = corners[tri]
@@ -330,9 +336,9 @@ def read_usd_mesh(path: str | os.PathLike[str]):
         idx = np.asarray(pv.GetIndices(), dtype=np.int64) if pv.IsIndexed() else None
         interp = pv.GetInterpolation()
         if interp == "faceVarying":
-            per_corner = idx if idx is not None else np.arange(len(corners))
-            if len(per_corner) == len(corners):
-                out.texcoords, out.face_texcoords = st, per_corner[tri]
+            per_corner = idx if idx is not None else np.arange(n_stored)
+            if len(per_corner) == n_stored:
+                out.texcoords, out.face_texcoords = st, per_corner[keep][tri]
         elif interp in ("vertex", "varying"):
             per_vertex = idx if idx is not None else np.arange(len(v))
             if len(per_vertex) == len(v):
