@@ -135,7 +135,10 @@ def figures_for_vertices(
         edges), ``stretch_p99``, ``stretch_max`` (``max(l / l0 - 1, 0)`` per edge),
         ``clearance_error_mm`` (mean over non-pinched vertices of
         ``max(clearance - distance, 0)``), ``min_distance_mm``, ``cusp_share``, ``nan``,
-        ``n_vertices``, ``n_edges``.
+        ``n_vertices``, ``n_edges``; for a garment with UVs also ``thread_u_p99``,
+        ``thread_v_p99`` (99th percentiles over triangles of ``max(s, 0)``, the stretch of
+        a thread along the pattern's u / v axis) and ``thread_shear_p99_deg`` (of the
+        shear's magnitude; :func:`redress.report.fabric_strain.fabric_strain`).
     """
     rest, faces, edges, cusp_ref, clr, scale = _reference(binding)
     clr = clr if clearance is None else float(clearance)
@@ -200,7 +203,26 @@ def figures_for_vertices(
         "nan": int((~finite).sum()),
         "n_vertices": int(len(g)),
         "n_edges": int(len(edges)),
+        **_thread_figures(binding, rest, g, faces),
     }
+
+
+def _thread_figures(binding: Binding | MeshData, rest: np.ndarray, g: np.ndarray,
+                    faces: np.ndarray) -> dict[str, float]:
+    """``thread_u_p99``, ``thread_v_p99``, ``thread_shear_p99_deg`` of a garment with UVs
+    (see :func:`figures_for_vertices`); nothing without UVs."""
+    mesh = binding if isinstance(binding, MeshData) else getattr(binding, "garment", None)
+    if mesh is None or not mesh.has_uv or len(mesh.face_texcoords) != len(faces):
+        return {}
+    from .report.fabric_strain import fabric_strain
+
+    su, sv, shear = fabric_strain(rest, g, faces, mesh.texcoords, mesh.face_texcoords)
+    ok = np.isfinite(su) & np.isfinite(sv) & np.isfinite(shear)
+    if not ok.any():
+        return {}
+    return {"thread_u_p99": float(np.percentile(np.maximum(su[ok], 0.0), 99)),
+            "thread_v_p99": float(np.percentile(np.maximum(sv[ok], 0.0), 99)),
+            "thread_shear_p99_deg": float(np.percentile(np.abs(shear[ok]), 99))}
 
 
 def figures(

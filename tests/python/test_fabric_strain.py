@@ -146,3 +146,26 @@ def test_dressed_garment_maps_and_report_show_the_thread_strain(tmp_path: Path) 
     assert (tmp_path / "sportsuit__fight01_strain_u.png").is_file()
     saved = np.load(tmp_path / "sportsuit__fight01.npz")
     np.testing.assert_array_equal(saved["strain_v"], maps.strain_v)
+
+
+def test_quality_figures_give_the_thread_percentiles_with_uvs() -> None:
+    import redress
+    from redress.io import MeshData, read_mesh
+    from redress.quality import figures, figures_for_vertices
+
+    d = Path(redress.__file__).parent / "data" / "female"
+    garment = read_mesh(d / "female_sportsuit01.obj")
+    b = redress.bind(garment, d / "rest.obj")
+    r = b.dress(d / "run01.obj", drape_steps=0)
+    f = figures(r)
+    su, sv, shear = fabric_strain(b.rest_vertices, r.vertices, b.connected_faces,
+                                  garment.texcoords, garment.face_texcoords)
+    ok = np.isfinite(su)
+    assert f["thread_u_p99"] == pytest.approx(np.percentile(np.maximum(su[ok], 0), 99))
+    assert f["thread_shear_p99_deg"] == pytest.approx(np.percentile(np.abs(shear[ok]), 99))
+    # scored against the garment file itself (another tool's result), the same figures
+    g = figures_for_vertices(r.vertices, garment, r.body_vertices, b.body_rest.faces)
+    assert "thread_v_p99" in g
+    bare = MeshData(garment.vertices, garment.faces)  # no UVs: no thread figures
+    assert "thread_u_p99" not in figures_for_vertices(r.vertices, bare, r.body_vertices,
+                                                      b.body_rest.faces)
