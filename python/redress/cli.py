@@ -266,13 +266,14 @@ def _cmd_report(args: argparse.Namespace) -> int:
         html = compare_report(
             args.out, (body_v, body_f), (garment.vertices, garment.faces), results, sds,
             figures={k: _table_figures(f, None) for k, f in figs.items()},
-            garment=gname, pose=pose, max_ratio=args.max_strain, uv=uv)
+            garment=gname, pose=pose, max_ratio=args.max_strain, uv=uv,
+            polygon_sizes=garment.polygon_sizes)
     else:
         label = labels[0]
         texcoords, face_texcoords = uv if uv is not None else (None, None)
         maps = maps_of(garment.vertices, results[label], garment.faces, sds[label],
                        np.zeros(len(garment.vertices), bool), texcoords=texcoords,
-                       face_texcoords=face_texcoords)
+                       face_texcoords=face_texcoords, polygon_sizes=garment.polygon_sizes)
         html = write_fit_report(args.out, [ReportEntry(
             gname, pose, maps, body_v, body_f, _table_figures(figs[label], None))],
             max_ratio=args.max_strain)

@@ -15,6 +15,7 @@ import numpy as np
 from . import _core
 from .errors import MeshMismatchError, from_core
 from .io.mesh import MeshData
+from .io.polygons import polygon_edges
 from .report.curvature import cusp_share
 from .report.strain import edges as unique_edges
 
@@ -71,8 +72,11 @@ def fit_maps(result: DressResult) -> FitMaps:
     g = getattr(b, "garment", None)
     uv = ((g.texcoords, g.face_texcoords) if g is not None and g.has_uv
           and len(g.face_texcoords) == len(b.connected_faces) else (None, None))
+    sizes = None if g is None else g.polygon_sizes
+    if sizes is not None and int((np.asarray(sizes) - 2).sum()) != len(b.connected_faces):
+        sizes = None
     maps = _fit_maps(b.rest_vertices, result.vertices, b.connected_faces, sd, result.pinched,
-                     texcoords=uv[0], face_texcoords=uv[1])
+                     texcoords=uv[0], face_texcoords=uv[1], polygon_sizes=sizes)
     maps.cusp_share = cusp_share(b.bound_vertices, result.vertices, b.connected_faces)
     return maps
 
@@ -83,10 +87,23 @@ def _reference(binding: Binding | MeshData) -> tuple[np.ndarray, np.ndarray, np.
     binding or rest garment."""
     if isinstance(binding, MeshData):
         v = np.asarray(binding.vertices, dtype=np.float64)
-        return v, binding.faces, unique_edges(binding.faces), v, DEFAULT_CLEARANCE, 1.0
+        sizes = binding.polygon_sizes
+        e = (unique_edges(binding.faces) if sizes is None
+             else polygon_edges(binding.faces, sizes, "garment"))
+        return v, binding.faces, e, v, DEFAULT_CLEARANCE, 1.0
     clearance = float(binding.options.get("clearance", DEFAULT_CLEARANCE))
-    return (binding.rest_vertices, binding.connected_faces, np.asarray(binding.edges),
+    return (binding.rest_vertices, binding.connected_faces, _garment_edges(binding),
             binding.bound_vertices, clearance, binding.unit_scale)
+
+
+def _garment_edges(binding: Binding) -> np.ndarray:
+    """The garment's edges the figures measure: a polygon garment's sides (not the
+    diagonals of the fans it is dressed as), else every triangle edge."""
+    g = getattr(binding, "garment", None)
+    sizes = None if g is None else g.polygon_sizes
+    if sizes is None or int((np.asarray(sizes) - 2).sum()) != len(binding.connected_faces):
+        return np.asarray(binding.edges)
+    return polygon_edges(binding.connected_faces, sizes, "garment")
 
 
 def figures_for_vertices(

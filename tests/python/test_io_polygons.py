@@ -231,3 +231,57 @@ def test_usd_triangle_stored_as_a_quad_keeps_its_face_varying_uvs(tmp_path: Path
     # the dropped corner was the fourth of the first face: UVs 0.0 0.1 0.2 | 0.4 0.5 0.6
     np.testing.assert_allclose(r.texcoords[r.face_texcoords][:, :, 0],
                                [[0.0, 0.1, 0.2], [0.4, 0.5, 0.6]], atol=1e-6)
+
+
+def test_polygon_edges_are_the_sides_without_the_fans_diagonals() -> None:
+    from redress.io.polygons import polygon_edges
+
+    rng = np.random.default_rng(9)
+    sizes, corners = _polygons(rng, 25, 300)
+    start = np.cumsum(sizes) - sizes
+    brute = {tuple(sorted((int(c[j]), int(c[(j + 1) % len(c)]))))
+             for c in (corners[s0:s0 + n] for s0, n in zip(start, sizes))
+             for j in range(len(c))}
+    got = polygon_edges(corners[fan_offsets(sizes)], sizes)
+    assert {tuple(e) for e in got.tolist()} == brute and len(got) == len(brute)
+
+
+def test_a_quad_garments_figures_measure_its_quads_sides(tmp_path: Path) -> None:
+    """Sheared quads: their sides keep their length, the fans' diagonals do not; the
+    figures and the strain map read the sides."""
+    from redress.quality import figures_for_vertices
+    from redress.report.fit_report import fit_maps
+
+    src = tmp_path / "sheet.obj"
+    k = 6
+    lines = [f"v {x / (k - 1):.6g} {y / (k - 1):.6g} 0.3" for y in range(k) for x in range(k)]
+    lines += [f"f {r * k + c + 1} {r * k + c + 2} {(r + 1) * k + c + 2} {(r + 1) * k + c + 1}"
+              for r in range(k - 1) for c in range(k - 1)]
+    src.write_text("\n".join(lines) + "\n")
+    sheet = read_mesh(src)
+    a = np.radians(20)  # rotate every vertical side about its lower end: a pure shear
+    sheared = sheet.vertices.copy()
+    sheared[:, 0] += np.sin(a) * sheet.vertices[:, 1]
+    sheared[:, 1] = np.cos(a) * sheet.vertices[:, 1]
+    body_v, body_f = tube(0.05, 0.2, 8, 16)  # far from the sheet
+    f = figures_for_vertices(sheared, sheet, body_v, body_f)
+    assert f["n_edges"] == 2 * k * (k - 1) and f["stretch_max"] < 1e-12
+    as_triangles = MeshData(sheet.vertices, sheet.faces)
+    assert figures_for_vertices(sheared, as_triangles, body_v, body_f)["stretch_max"] > 0.1
+    maps = fit_maps(sheet.vertices, sheared, sheet.faces, np.ones(len(sheared)),
+                    np.zeros(len(sheared), bool), polygon_sizes=sheet.polygon_sizes)
+    np.testing.assert_allclose(maps.stretch, 0.0, atol=1e-12)
+
+
+def test_a_bound_quad_garments_figures_count_its_quads_sides(tmp_path: Path) -> None:
+    import redress
+    from redress.quality import figures
+
+    body_v, body_f = tube(0.05, 0.6, 60, 40)
+    garment = tmp_path / "sleeve.obj"
+    _quad_sleeve_obj(garment)
+    b = redress.bind(garment, (body_v, body_f))
+    r = b.dress(bend(body_v, 0.6, 1.0), drape_steps=0)
+    rings, segs = 12, 24
+    assert figures(r)["n_edges"] == (rings + 1) * segs + rings * segs  # no diagonals
+    assert len(b.edges) == (rings + 1) * segs + 2 * rings * segs  # the solver's springs

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..errors import InvalidMeshError
 
-__all__ = ["collapsed_corners", "fan_offsets", "polygon_corners"]
+__all__ = ["collapsed_corners", "fan_offsets", "polygon_corners", "polygon_edges"]
 
 
 def fan_offsets(sizes: np.ndarray) -> np.ndarray:
@@ -84,3 +84,17 @@ def collapsed_corners(corners: np.ndarray, sizes: np.ndarray) -> np.ndarray:
     drop = (c == c[prev]) & (sizes[poly] > 3)
     left = sizes - np.bincount(poly, drop, len(sizes)).astype(np.int64)
     return drop & (left[poly] >= 3)
+
+
+def polygon_edges(triangles: np.ndarray, sizes: np.ndarray, what: str = "mesh") -> np.ndarray:
+    """The unique edges ``(e, 2) int64`` of the polygons whose fans are ``triangles``
+    ``(m, 3)``: each polygon's sides, not the diagonals its fan adds (a quad garment's
+    edges are its quads' sides). Rows sorted (``a < b``), in lexicographic order.
+    """
+    sizes = np.asarray(sizes, dtype=np.int64)
+    corners = polygon_corners(triangles, sizes, what).astype(np.int64)
+    start = np.cumsum(sizes) - sizes
+    poly = np.repeat(np.arange(len(sizes)), sizes)
+    nxt = start[poly] + (np.arange(len(corners)) - start[poly] + 1) % sizes[poly]
+    pairs = np.sort(np.stack([corners, corners[nxt]], axis=1), axis=1)
+    return np.unique(pairs, axis=0)

@@ -26,6 +26,7 @@ import numpy as np
 from tqdm import tqdm
 
 from redress.errors import MeshMismatchError
+from redress.io.polygons import polygon_edges
 from redress.report._files import write_bytes_atomic
 from redress.report._mesh import as_mesh
 from redress.report.colormap import (
@@ -125,6 +126,7 @@ def fit_maps(
     cusp_threshold_deg: float = 45.0,
     texcoords: np.ndarray | None = None,
     face_texcoords: np.ndarray | None = None,
+    polygon_sizes: np.ndarray | None = None,
 ) -> FitMaps:
     """Compute the fit maps of a posed garment.
 
@@ -142,6 +144,10 @@ def fit_maps(
     texcoords, face_texcoords : (k, 2) float64, (m, 3) int, optional
         The garment's UVs: with them, the strain along the pattern's threads
         (:attr:`FitMaps.strain_u`, :attr:`FitMaps.strain_v`, :attr:`FitMaps.shear_deg`).
+    polygon_sizes : (p,) int, optional
+        The faces are the fans of polygons of these sizes
+        (:attr:`redress.io.mesh.MeshData.polygon_sizes`): the edges measured are the
+        polygons' sides, not the fans' diagonals.
     """
     rest, f = as_mesh(rest_garment_vertices, faces)
     v, _ = as_mesh(vertices, f)
@@ -151,7 +157,7 @@ def fit_maps(
     for name, arr in (("rest vertices", rest), ("signed_distance", sd), ("pinched", pin)):
         if len(arr) != n:
             raise MeshMismatchError(f"{name} has {len(arr)} rows for {n} garment vertices")
-    e = edges(f)
+    e = edges(f) if polygon_sizes is None else polygon_edges(f, polygon_sizes, "garment")
     es = edge_stretch(rest, v, e)
     maps = FitMaps(
         vertices=v, faces=f, curvature_deg=curvature_deg(v, f),
@@ -355,6 +361,7 @@ def compare_report(
     title: str | None = None,
     notes: str = "",
     uv: tuple[np.ndarray, np.ndarray] | None = None,
+    polygon_sizes: np.ndarray | None = None,
 ) -> Path:
     """Side-by-side report of several results (e.g. redress vs another tool) for one pose.
 
@@ -368,6 +375,7 @@ def compare_report(
     figures : label -> quality figures for the summary row (see :class:`ReportEntry`).
     uv : (texcoords (k, 2), face_texcoords (m, 3)) of the garment, optional: with them the
         maps of the strain along the pattern's threads too.
+    polygon_sizes : (p,) int of a polygon garment, optional (see :func:`fit_maps`).
 
     Writes ``<garment>__<pose>__<label>.npz`` per result, one
     ``compare__<garment>__<pose>_<map>.png`` per map holding every result's views side by
@@ -388,7 +396,8 @@ def compare_report(
         pin = (pinched or {}).get(label, np.zeros(len(verts), bool))
         texcoords, face_texcoords = uv if uv is not None else (None, None)
         maps = fit_maps(rest_v, verts, faces, signed_distances[label], pin,
-                        texcoords=texcoords, face_texcoords=face_texcoords)
+                        texcoords=texcoords, face_texcoords=face_texcoords,
+                        polygon_sizes=polygon_sizes)
         maps.save_npz(out / f"{stem}__{_safe(label)}.npz")
         colors = _map_colors(maps, scales)
         renderer = ViewRenderer(body_v, body_f, maps.vertices, maps.faces, views, size)
