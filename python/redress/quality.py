@@ -72,9 +72,7 @@ def fit_maps(result: DressResult) -> FitMaps:
     g = getattr(b, "garment", None)
     uv = ((g.texcoords, g.face_texcoords) if g is not None and g.has_uv
           and len(g.face_texcoords) == len(b.connected_faces) else (None, None))
-    sizes = None if g is None else g.polygon_sizes
-    if sizes is not None and int((np.asarray(sizes) - 2).sum()) != len(b.connected_faces):
-        sizes = None
+    sizes = _polygon_sizes(b)
     maps = _fit_maps(b.rest_vertices, result.vertices, b.connected_faces, sd, result.pinched,
                      texcoords=uv[0], face_texcoords=uv[1], polygon_sizes=sizes)
     maps.cusp_share = cusp_share(b.bound_vertices, result.vertices, b.connected_faces)
@@ -96,12 +94,21 @@ def _reference(binding: Binding | MeshData) -> tuple[np.ndarray, np.ndarray, np.
             binding.bound_vertices, clearance, binding.unit_scale)
 
 
-def _garment_edges(binding: Binding) -> np.ndarray:
-    """The garment's edges the figures measure: a polygon garment's sides (not the
-    diagonals of the fans it is dressed as), else every triangle edge."""
+def _polygon_sizes(binding: Binding) -> np.ndarray | None:
+    """The polygon sizes of a binding's garment whose fans are its ``connected_faces``
+    (:attr:`redress.io.mesh.MeshData.polygon_sizes`), or ``None`` (triangles)."""
     g = getattr(binding, "garment", None)
     sizes = None if g is None else g.polygon_sizes
     if sizes is None or int((np.asarray(sizes) - 2).sum()) != len(binding.connected_faces):
+        return None
+    return sizes
+
+
+def _garment_edges(binding: Binding) -> np.ndarray:
+    """The garment's edges the figures measure: a polygon garment's sides (not the
+    diagonals of the fans it is dressed as), else every triangle edge."""
+    sizes = _polygon_sizes(binding)
+    if sizes is None:
         return np.asarray(binding.edges)
     return polygon_edges(binding.connected_faces, sizes, "garment")
 

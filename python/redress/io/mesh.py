@@ -497,8 +497,7 @@ def write_mesh(
     faces = np.asarray(faces, dtype=np.int64)
     validate_mesh(vertices, faces, str(path))
     if sizes is not None:
-        sizes = np.asarray(sizes, dtype=np.int64)
-        polygon_corners(faces, sizes, str(path))  # the sizes fit the faces
+        sizes = np.asarray(sizes, dtype=np.int64)  # the OBJ and USD writers check they fit
     suffix = Path(path).suffix.lower()
     if suffix == ".obj":
         text = _obj_text(vertices, faces, texcoords, face_texcoords, header, sizes)

@@ -97,4 +97,8 @@ def polygon_edges(triangles: np.ndarray, sizes: np.ndarray, what: str = "mesh") 
     poly = np.repeat(np.arange(len(sizes)), sizes)
     nxt = start[poly] + (np.arange(len(corners)) - start[poly] + 1) % sizes[poly]
     pairs = np.sort(np.stack([corners, corners[nxt]], axis=1), axis=1)
-    return np.unique(pairs, axis=0)
+    # One int64 key per row: np.unique(axis=0) sorts rows as opaque records (the female
+    # body's 13,378 quads, 53.5k sides, 26.8k edges: 6-7 ms here, 50 ms that way).
+    base = int(pairs.max()) + 1 if len(pairs) else 1
+    key = np.unique(pairs[:, 0] * base + pairs[:, 1])
+    return np.stack([key // base, key % base], axis=1)
