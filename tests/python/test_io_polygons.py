@@ -35,7 +35,7 @@ def test_polygon_corners_undo_the_fan_of_any_sizes() -> None:
         np.testing.assert_array_equal(polygon_corners(corners[fan], sizes), corners)
 
 
-def test_polygon_sizes_that_do_not_fit_the_triangles_are_an_error() -> None:
+def test_polygon_sizes_that_do_not_fit_the_triangles_are_an_error(tmp_path: Path) -> None:
     tri = np.array([[0, 1, 2], [0, 2, 3]])
     with pytest.raises(InvalidMeshError, match="do not split"):
         polygon_corners(tri, np.array([5]))
@@ -43,8 +43,8 @@ def test_polygon_sizes_that_do_not_fit_the_triangles_are_an_error() -> None:
         polygon_corners(tri, np.array([2, 4]))
     m = MeshData(np.zeros((4, 3)) + np.eye(4, 3), tri, polygon_sizes=np.array([3, 3, 3]))
     with pytest.raises(InvalidMeshError, match="do not split"):
-        write_mesh(Path("never-written.obj"), m)
-    assert not Path("never-written.obj").exists()
+        write_mesh(tmp_path / "never-written.obj", m)
+    assert not (tmp_path / "never-written.obj").exists()
 
 
 OBJ_MIXED = (
@@ -82,15 +82,12 @@ def test_obj_keeps_quads_and_ngons_with_their_uvs(tmp_path: Path) -> None:
     assert len(_face_lines(out)) == 6
 
 
-def test_ply_writes_the_fans() -> None:
+def test_ply_writes_the_fans(tmp_path: Path) -> None:
     """PLY keeps triangles: trimesh, which reads it, would split quads its own way."""
     m = MeshData(np.eye(4, 3), np.array([[0, 1, 2], [0, 2, 3]]), polygon_sizes=np.array([4]))
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as d:
-        out = Path(d) / "quad.ply"
-        write_mesh(out, m)
-        np.testing.assert_array_equal(read_mesh(out).faces, m.faces)
+    out = tmp_path / "quad.ply"
+    write_mesh(out, m)
+    np.testing.assert_array_equal(read_mesh(out).faces, m.faces)
 
 
 def test_usd_keeps_the_polygons_and_their_uvs(tmp_path: Path) -> None:
