@@ -227,6 +227,7 @@ def _cmd_dress(args: argparse.Namespace) -> int:
 def _cmd_report(args: argparse.Namespace) -> int:
     from .api import check_handedness
     from .io.mesh import read_mesh
+    from .io.vertex_uv import without_seam_copies
     from .quality import figures_for_vertices, signed_distance
     from .report import ReportEntry, compare_report, write_fit_report
     from .report import fit_maps as maps_of
@@ -253,10 +254,13 @@ def _cmd_report(args: argparse.Namespace) -> int:
     scale = unit_scale(args.unit if args.unit is not None else "m")
     results, sds, figs = {}, {}, {}
     for label, p in zip(labels, paths):
-        v = read_mesh(p).vertices
-        if v.shape != garment.vertices.shape:
+        found = read_mesh(p).vertices
+        # A glTF result may carry copies of its seam vertices after the garment's own.
+        v = without_seam_copies(found, len(garment.vertices))
+        if v is None:
             raise MeshMismatchError(
-                f"result {p} has {len(v)} vertices but the garment has {len(garment.vertices)}")
+                f"result {p} has {len(found)} vertices but the garment has "
+                f"{len(garment.vertices)}")
         fig = figures_for_vertices(v, garment, body_v, body_f, mask, unit=args.unit)
         results[label], sds[label] = v, signed_distance(body_v, body_f, v)[0] * scale
         figs[label] = fig
@@ -1020,7 +1024,7 @@ def _uv_words(facts: dict) -> str:
         return "no UVs"
     if facts.get("uvs_per_vertex"):
         return "UVs (one per vertex)"
-    return "UVs (seams through vertices: a .glb/.gltf output drops them)"
+    return "UVs (seams through vertices: a .glb/.gltf output copies those vertices)"
 
 
 def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,

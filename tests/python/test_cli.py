@@ -15,6 +15,7 @@ import pytest
 import redress
 from redress.cli import main
 from redress.io import read_frames, read_mesh, read_pc2, write_mesh
+from redress.io.vertex_uv import seam_split
 
 DATA = Path(redress.__file__).parent / "data" / "female"
 GARMENT, REST, RUN = (DATA / f"{n}.obj" for n in ("female_sportsuit01", "rest", "run01"))
@@ -193,7 +194,11 @@ def test_sequence_formats(tmp_path: Path, frames_npz: Path, suffix: str) -> None
     else:
         g = pygltflib.GLTF2.load(str(out))
         assert len(g.meshes[0].primitives[0].targets) == 2  # frames after the base
-        assert g.accessors[g.meshes[0].primitives[0].attributes.POSITION].count == n
+        # The garment's vertices, then a copy of each seam vertex per extra UV it carries.
+        m = read_mesh(GARMENT)
+        copies = len(seam_split(n, m.faces, m.texcoords, m.face_texcoords).source) - n
+        assert copies > 0
+        assert g.accessors[g.meshes[0].primitives[0].attributes.POSITION].count == n + copies
     data = json.loads(rep.read_text())
     assert data["n_frames"] == 3 and not data["interrupted"]
     assert data["per_frame"][0]["temporal_p99_mm"] is None

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from redress.io import MeshData, open_frame_sink, read_mesh, write_mesh
-from redress.io.vertex_uv import per_vertex_uv
+from redress.io.vertex_uv import per_vertex_uv, seam_split, without_seam_copies
 
 
 def _grid(seam: bool) -> MeshData:
@@ -53,11 +53,79 @@ def test_gltf_keeps_per_vertex_uvs_in_vertex_order(tmp_path: Path, suffix: str) 
                                m.texcoords[m.face_texcoords], atol=1e-6)
 
 
-def test_gltf_says_when_a_seam_loses_the_uvs(tmp_path: Path) -> None:
+def _random_seamed(rng: np.random.Generator, n: int = 40, m: int = 70) -> MeshData:
+    """Random triangles over ``n`` vertices whose corners take one of a few UVs per vertex
+    (seams through some vertices; some UVs stored twice under other ``vt`` indices)."""
+    f = np.array([rng.choice(n, 3, replace=False) for _ in range(m)])
+    choices = rng.random((n, 3, 2))
+    texcoords = np.vstack([choices.reshape(-1, 2), choices.reshape(-1, 2)])
+    pick = np.where(rng.random(f.shape) < 0.7, 0, rng.integers(1, 3, f.shape))
+    dup = rng.random(f.shape) < 0.3  # the same UV through its second vt entry
+    face_tex = f * 3 + pick + np.where(dup, 3 * n, 0)
+    return MeshData(rng.random((n, 3)), f, texcoords, face_tex)
+
+
+def test_seam_split_against_a_loop_over_the_corners() -> None:
+    rng = np.random.default_rng(24)
+    for _ in range(20):
+        m = _random_seamed(rng)
+        n = len(m.vertices)
+        s = seam_split(n, m.faces, m.texcoords, m.face_texcoords)
+        corner_uv = m.texcoords[m.face_texcoords]
+        np.testing.assert_array_equal(s.source[:n], np.arange(n))
+        np.testing.assert_array_equal(s.source[s.faces], m.faces)
+        np.testing.assert_array_equal(s.uv[s.faces], corner_uv)
+        # The loop: one output vertex per distinct (vertex, UV value); the first corner's
+        # UV stays with the vertex, the others are copies in the order they first appear.
+        seen: dict[tuple, int] = {}
+        first_uv: dict[int, tuple] = {}
+        extra = []
+        for (v, uv) in zip(m.faces.ravel().tolist(), map(tuple, corner_uv.reshape(-1, 2))):
+            first_uv.setdefault(v, uv)
+            if (v, uv) not in seen:
+                seen[(v, uv)] = v if first_uv[v] == uv else n + len(extra)
+                if seen[(v, uv)] >= n:
+                    extra.append(v)
+        assert len(s.source) == n + len(extra)
+        np.testing.assert_array_equal(s.source[n:], extra)
+        want = np.array([seen[(v, uv)] for v, uv in
+                         zip(m.faces.ravel().tolist(), map(tuple, corner_uv.reshape(-1, 2)))])
+        np.testing.assert_array_equal(s.faces.ravel(), want)
+
+
+def test_seam_split_keeps_a_mesh_without_seams() -> None:
+    m = _grid(seam=False)
+    s = seam_split(9, m.faces, m.texcoords, m.face_texcoords)
+    np.testing.assert_array_equal(s.source, np.arange(9))
+    np.testing.assert_array_equal(s.faces, m.faces)
+
+
+@pytest.mark.parametrize("suffix", [".glb", ".gltf"])
+def test_gltf_copies_seam_vertices_and_keeps_their_uvs(tmp_path: Path, suffix: str) -> None:
+    # Regression (quads, thread strain and glTF UVs session): a glTF output of a garment
+    # with UV seams through vertices (every shared MakeHuman OBJ) lost all its UVs.
     m = _grid(seam=True)
-    with pytest.warns(UserWarning, match="UVs not written"):
-        write_mesh(tmp_path / "g.glb", m.vertices, template=m)
-    assert read_mesh(tmp_path / "g.glb").texcoords is None
+    moved = m.vertices + np.array([0.0, 0.0, 0.05])
+    out = tmp_path / f"g{suffix}"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        write_mesh(out, moved, template=m)
+    back = read_mesh(out)
+    assert len(back.vertices) == 10  # the middle vertex twice, its copy last
+    np.testing.assert_allclose(back.vertices[:9], moved, atol=1e-6)
+    np.testing.assert_allclose(back.vertices[9], moved[4], atol=1e-6)
+    np.testing.assert_allclose(back.vertices[back.faces], moved[m.faces], atol=1e-6)
+    np.testing.assert_allclose(back.texcoords[back.face_texcoords],
+                               m.texcoords[m.face_texcoords], atol=1e-6)
+    np.testing.assert_allclose(without_seam_copies(back.vertices, 9), moved, atol=1e-6)
+
+
+def test_without_seam_copies_refuses_other_vertices() -> None:
+    v = np.random.default_rng(5).random((6, 3))
+    assert without_seam_copies(np.vstack([v, v[[2, 0]]]), 6) is not None
+    assert without_seam_copies(np.vstack([v, v[[2]] + 1e-3]), 6) is None
+    assert without_seam_copies(v[:5], 6) is None
+    np.testing.assert_array_equal(without_seam_copies(v, 6), v)
 
 
 def test_animated_glb_keeps_per_vertex_uvs(tmp_path: Path) -> None:
@@ -70,18 +138,69 @@ def test_animated_glb_keeps_per_vertex_uvs(tmp_path: Path) -> None:
                                m.texcoords[m.face_texcoords], atol=1e-6)
 
 
+def test_animated_glb_copies_seam_vertices_in_every_frame(tmp_path: Path) -> None:
+    import json
+    import struct
+
+    m = _grid(seam=True)
+    frames = [m.vertices + np.array([0.0, 0.01 * k, 0.0]) for k in range(3)]
+    with open_frame_sink(tmp_path / "seq.glb", m.faces, template=m) as sink:
+        for v in frames:
+            sink.append(v)
+    back = read_mesh(tmp_path / "seq.glb")  # the base frame
+    np.testing.assert_allclose(back.vertices[:9], frames[0], atol=1e-6)
+    np.testing.assert_allclose(back.texcoords[back.face_texcoords],
+                               m.texcoords[m.face_texcoords], atol=1e-6)
+    raw = (tmp_path / "seq.glb").read_bytes()
+    (n_json,) = struct.unpack_from("<I", raw, 12)
+    doc = json.loads(raw[20:20 + n_json])
+    blob = raw[20 + n_json + 8:]
+    targets = doc["meshes"][0]["primitives"][0]["targets"]
+    base = back.vertices
+    for k, t in enumerate(targets, start=1):
+        acc = doc["accessors"][t["POSITION"]]
+        view = doc["bufferViews"][acc["bufferView"]]
+        delta = np.frombuffer(blob, np.float32, acc["count"] * 3,
+                              view["byteOffset"]).reshape(-1, 3)
+        np.testing.assert_allclose((base + delta)[:9], frames[k], atol=1e-6)
+        np.testing.assert_allclose((base + delta)[9], frames[k][4], atol=1e-6)
+
+
 def test_cli_says_a_warning_in_one_line(tmp_path: Path, capsys) -> None:
     import redress
     from redress.cli import main
 
-    d = Path(redress.__file__).parent / "data" / "female"  # UV seams through vertices
-    out = tmp_path / "dressed.glb"
+    d = Path(redress.__file__).parent / "data" / "female"
+    out = tmp_path / "dressed.obj"
+    # Metres taken for decimetres: a body 0.159 m tall, which the CLI says in one line.
     assert main(["dress", "--garment", str(d / "female_sportsuit01.obj"), "--body-rest",
                  str(d / "rest.obj"), "--body-posed", str(d / "run01.obj"), "--output",
-                 str(out), "--drape-steps", "0"]) == 0
+                 str(out), "--drape-steps", "0", "--unit", "dm"]) == 0
     err = capsys.readouterr().err
-    assert f"redress: warning: {out}: UVs not written" in err and "Warning:" not in err
+    assert "redress: warning: the rest body is 0.159 m tall" in err and "Warning:" not in err
     assert out.is_file()
+
+
+def test_cli_glb_output_keeps_the_uvs_and_reports_back(tmp_path: Path, capsys) -> None:
+    import redress
+    from redress.cli import main
+
+    d = Path(redress.__file__).parent / "data" / "female"  # UV seams through vertices
+    garment = read_mesh(d / "female_sportsuit01.obj")
+    common = ["--garment", str(d / "female_sportsuit01.obj"), "--body-rest",
+              str(d / "rest.obj"), "--body-posed", str(d / "run01.obj")]
+    for suffix in (".glb", ".obj"):
+        assert main(["dress", *common, "--output", str(tmp_path / f"d{suffix}"),
+                     "--drape-steps", "0"]) == 0
+    assert "warning" not in capsys.readouterr().err
+    glb, obj = read_mesh(tmp_path / "d.glb"), read_mesh(tmp_path / "d.obj")
+    n = len(garment.vertices)
+    assert len(glb.vertices) > n
+    np.testing.assert_allclose(glb.vertices[:n], obj.vertices, atol=1e-6)
+    np.testing.assert_allclose(glb.texcoords[glb.face_texcoords],
+                               garment.texcoords[garment.face_texcoords], atol=1e-6)
+    assert main(["report", *common, "--result", str(tmp_path / "d.glb"), "--out",
+                 str(tmp_path / "report")]) == 0
 
 
 def test_inspect_says_whether_a_gltf_output_keeps_the_uvs(tmp_path: Path, capsys) -> None:

@@ -30,7 +30,7 @@ from .gltf_skin import SkinnedAnimation, gltf_has_skin
 from .mesh import MESH_SUFFIXES, MeshData, check_same_triangles, read_mesh, write_mesh
 from .pc2 import Pc2Writer, read_pc2
 from .usd import USD_SUFFIXES, UsdaWriter, usd_frames
-from .vertex_uv import per_vertex_uv
+from .vertex_uv import seam_split
 
 __all__ = [
     "FRAME_FOLDER_SUFFIXES",
@@ -414,10 +414,12 @@ class _NpzSink(_CollectSink):
 class _GlbSink(_CollectSink):
     def _commit(self) -> None:
         frames = np.stack(self.frames)
-        t = self.template
-        uv = (per_vertex_uv(frames.shape[1], self.faces, t.texcoords, t.face_texcoords)
-              if t is not None and np.array_equal(self.faces, t.faces) else None)
-        write_glb(self.path, [GlbMesh("garment", frames[0], self.faces, morph_frames=frames,
+        t, faces, uv = self.template, self.faces, None
+        if t is not None and t.has_uv and np.array_equal(self.faces, t.faces):
+            # glTF keeps one UV per vertex: seam vertices get copies after the garment's own.
+            split = seam_split(frames.shape[1], self.faces, t.texcoords, t.face_texcoords)
+            frames, faces, uv = frames[:, split.source], split.faces, split.uv
+        write_glb(self.path, [GlbMesh("garment", frames[0], faces, morph_frames=frames,
                                       frame_times=np.arange(len(frames)) / self.fps, uv=uv)])
 
 

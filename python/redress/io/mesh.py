@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import InvalidMeshError, MeshFormatError, MeshMismatchError
 from .atomic import atomic_write
 from .polygons import collapsed_corners, fan_offsets, polygon_corners
-from .vertex_uv import per_vertex_uv
+from .vertex_uv import seam_split
 
 __all__ = ["MESH_SUFFIXES", "WRITE_SUFFIXES", "MeshData", "check_same_triangles", "read_mesh",
            "validate_mesh", "write_mesh"]
@@ -448,9 +448,10 @@ def write_mesh(
         ``.obj`` (``v``/``vt``/``f v/vt`` text, ``%.9g`` precision), ``.ply`` (binary
         little endian, float32 positions, optional colours), ``.usda`` / ``.usd`` (a USD
         mesh, UVs kept: :func:`redress.io.usd.write_usda`), or any other suffix
-        ``trimesh`` can export (``.glb`` / ``.gltf`` keep the UVs when each vertex has
-        one, :func:`redress.io.vertex_uv.per_vertex_uv`, and warn that they are lost when
-        a UV seam runs through a vertex).
+        ``trimesh`` can export (``.glb`` / ``.gltf`` keep the UVs: glTF holds one per
+        vertex, so a vertex a UV seam runs through gets a copy per extra UV, appended
+        after the mesh's own vertices, which keep their order:
+        :func:`redress.io.vertex_uv.seam_split`).
     mesh
         A :class:`MeshData`, or an ``(n, 3)`` vertex array.
     faces : (m, 3) int, optional
@@ -515,16 +516,14 @@ def write_mesh(
     else:
         import trimesh
 
-        tm = trimesh.Trimesh(vertices, faces, process=False)
         kind = suffix.lstrip(".")
         if kind in ("glb", "gltf") and texcoords is not None and face_texcoords is not None:
-            uv = per_vertex_uv(len(vertices), faces, texcoords, face_texcoords)
-            if uv is not None:
-                tm.visual = trimesh.visual.TextureVisuals(uv=uv)
-            else:
-                warnings.warn(f"{path}: UVs not written: glTF keeps one UV per vertex and this "
-                              "mesh has UV seams through vertices (write .obj or .usda to keep "
-                              "them)", stacklevel=2)
+            # glTF keeps one UV per vertex: seam vertices get copies after the garment's own.
+            split = seam_split(len(vertices), faces, texcoords, face_texcoords)
+            tm = trimesh.Trimesh(vertices[split.source], split.faces, process=False)
+            tm.visual = trimesh.visual.TextureVisuals(uv=split.uv)
+        else:
+            tm = trimesh.Trimesh(vertices, faces, process=False)
         # glTF as one file: its buffers embedded (else trimesh returns several files)
         extra = {"embed_buffers": True} if kind == "gltf" else {}
         try:
