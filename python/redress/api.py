@@ -321,10 +321,10 @@ def _check_sequence_options(seq: dict[str, Any]) -> None:
             x = float(value)
         except (TypeError, ValueError):
             raise InvalidOptionError(f"{key} must be a number, got {value!r}") from None
-        most = 1.0 if key == "sequence_inertia" else float("inf")
-        if isinstance(value, bool) or not (0.0 <= x <= most) or not np.isfinite(x):
-            span = "[0, 1]" if key == "sequence_inertia" else "finite and >= 0"
-            raise InvalidOptionError(f"{key} must be {span}, got {value!r}")
+        # Shares of a pull, of the last frame's velocities, of its correction: past the
+        # whole of it they overshoot, and far past it the warm start overflows.
+        if isinstance(value, bool) or not 0.0 <= x <= 1.0:
+            raise InvalidOptionError(f"{key} must be in [0, 1], got {value!r}")
 
 
 _SEQUENCE_COUNTS = frozenset({
@@ -626,8 +626,8 @@ class Binding:
         override it; defaults no adjustment/recovery round before the drape (the closing
         recovery after it stays), 20 passes, 1 drape step, 15 relaxation iterations (none
         if the binding dresses without)), velocities carry over so the drape is
-        continuous (``sequence_velocity_scale`` scales them, default 0.5;
-        ``sequence_correction_scale`` scales the previous frame's correction carried over
+        continuous (``sequence_velocity_scale`` scales them, in [0, 1], default 0.5;
+        ``sequence_correction_scale``, in [0, 1], scales the previous frame's correction carried over
         the conformed pose, default 1: the whole correction; at 0.9 a tenth of it had to be
         found again every frame, a slip of a tenth of the correction, which on held-out
         transitions to harder poses (``bench/HELDOUT.md``) is centimetres: there the

@@ -402,6 +402,29 @@ def test_bad_input_found_by_probing_is_refused_by_name(bindings) -> None:
         next(frames)
     with pytest.raises(InvalidOptionError, match="sequence_rounds"):
         next(b.dress_sequence([pose.vertices], sequence_rounds=-1))
+    # Past the whole velocity or correction the warm start overflowed (a diverged dress).
+    for key in ("sequence_velocity_scale", "sequence_correction_scale"):
+        with pytest.raises(InvalidOptionError, match=rf"{key} must be in \[0, 1\]"):
+            next(b.dress_sequence([pose.vertices], **{key: 1e300}))
+
+
+def test_a_diverging_dress_is_refused_without_a_panic_on_the_terminal(capfd) -> None:
+    """Regression (robustness sweep, session 24): a drape step of 1e300 s made the solve
+    overflow; the collision query of a non-finite point then panicked in the core, which
+    the binding raised as an internal error while Rust printed the panic and a backtrace
+    on stderr."""
+    import trimesh
+
+    body, g = trimesh.creation.icosphere(3, 0.3), trimesh.creation.icosphere(2, 0.32)
+    b = redress.bind((g.vertices, g.faces), (body.vertices, body.faces))
+    pose = np.asarray(body.vertices) * [1.0, 1.05, 1.0]
+    for options in ({"dt": 1e300}, {"gravity": (0.0, -1e300, 0.0)},
+                    {"stretch_stiffness": 1e300}):
+        with pytest.raises(redress.InvalidOptionError, match="diverged"):
+            b.dress(pose, **options)
+    assert capfd.readouterr().err == ""
+    with pytest.raises(redress.InvalidOptionError, match=r"gravity must be three numbers \(x, y, z\)"):
+        b.dress(pose, gravity=9.81)
 
 
 def test_faces_indexing_past_the_vertices_are_refused_by_name_wherever_given() -> None:

@@ -291,6 +291,28 @@ impl Binding {
         state: &mut DressState,
         warm: Option<WarmStart<'_>>,
     ) -> Result<(DressOutput, Vec<DVec3>)> {
+        let out = self.dress_layered_unchecked(posed, layers, opt, state, warm)?;
+        let wild = |p: &DVec3| !p.is_finite() || p.abs().max_element() > 1e6;
+        if let Some(i) = out.0.vertices.iter().position(wild) {
+            // Options far outside what the solvers hold (a drape step of 1e300 s, say)
+            // overflow; the result must never reach the caller as NaN.
+            return Err(Error::InvalidOption(format!(
+                "the dress diverged: garment vertex {i} became non-finite or left ±1e6 m (drape options \
+                 such as dt, the stiffnesses, density or gravity are beyond what the solver \
+                 holds)"
+            )));
+        }
+        Ok(out)
+    }
+
+    fn dress_layered_unchecked(
+        &self,
+        posed: &[DVec3],
+        layers: &[&[DVec3]],
+        opt: &DressOptions,
+        state: &mut DressState,
+        warm: Option<WarmStart<'_>>,
+    ) -> Result<(DressOutput, Vec<DVec3>)> {
         check_options(opt)?;
         if let (Some(proxy), true) = (&self.proxy, layers.is_empty()) {
             return self.dress_through_proxy(proxy, posed, opt, state, warm);

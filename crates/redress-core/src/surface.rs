@@ -79,6 +79,16 @@ impl Surface {
     pub fn signed_closest(&self, p: DVec3, hint: Option<u32>) -> SignedHit {
         let hit = self.bvh.closest_point(&self.mesh, p, hint);
         let t = hit.tri as usize;
+        if t >= self.mesh.faces.len() {
+            // No triangle is closer than infinity to a non-finite point: no side either
+            // (a diverged solve; the dress refuses its result).
+            return SignedHit {
+                hit,
+                distance: f64::NAN,
+                normal: DVec3::ZERO,
+                surface: 0,
+            };
+        }
         let normal = match hit.feature {
             Feature::Face => self.normals.face[t],
             Feature::Edge(k) => self.normals.edge(t, k as usize, &self.neighbours),

@@ -45,7 +45,7 @@ fn run<T: Send>(py: Python<'_>, f: impl FnOnce() -> core::Result<T> + Send) -> P
                 .cloned()
                 .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()));
             CoreError::new_err(format!(
-                "internal: {}",
+                "internal: {} (a defect of redress: please report it with the input)",
                 msg.unwrap_or_else(|| "unexpected failure".into())
             ))
         })?
@@ -113,6 +113,7 @@ fn expected<T>() -> &'static str {
         "f64" | "f32" => "a number",
         "bool" => "true or false",
         "alloc::string::String" => "a string",
+        "[f64; 3]" => "three numbers (x, y, z)",
         _ => "of another type",
     }
 }
@@ -849,6 +850,9 @@ fn drape<'py>(
 /// The native module.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // A panic is caught by `run` and raised with its message; the default hook would also
+    // print it, with a backtrace, on the user's terminal (this library's std only).
+    std::panic::set_hook(Box::new(|_| {}));
     m.add("CoreError", m.py().get_type::<CoreError>())?;
     m.add("PROXY_ABOVE", core::bind::PROXY_ABOVE)?;
     m.add("PROXY_VERTICES", core::bind::PROXY_VERTICES)?;
