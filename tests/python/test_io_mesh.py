@@ -83,6 +83,10 @@ def test_obj_corner_forms_negative_indices_and_polygons(tmp_path: Path) -> None:
         ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -4\n", InvalidMeshError, "index -4"),
         ("v 0 0 0\n", InvalidMeshError, "no faces"),
         ("# nothing\n", InvalidMeshError, "no vertices"),
+        # Regression (robustness sweep, session 24): an index past int64 raised a bare
+        # OverflowError from numpy, a traceback on the CLI.
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99999999999999999999999\n", InvalidMeshError,
+         ":4: face corner '99999999999999999999999' indexes past"),
     ],
 )
 def test_obj_errors_are_typed(tmp_path: Path, text: str, exc: type, needle: str) -> None:
@@ -92,9 +96,29 @@ def test_obj_errors_are_typed(tmp_path: Path, text: str, exc: type, needle: str)
         read_mesh(p)
 
 
+def test_obj_with_a_byte_order_mark_reads_as_without(tmp_path: Path) -> None:
+    # Regression (robustness sweep, session 24): the BOM Windows editors put first made
+    # the first line an "unknown OBJ statement".
+    text = "# garment\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"
+    (tmp_path / "plain.obj").write_text(text, encoding="utf-8")
+    (tmp_path / "bom.obj").write_text(text, encoding="utf-8-sig")
+    a, b = read_mesh(tmp_path / "plain.obj"), read_mesh(tmp_path / "bom.obj")
+    np.testing.assert_array_equal(a.vertices, b.vertices)
+    np.testing.assert_array_equal(a.faces, b.faces)
+
+
 def test_missing_file_and_bad_write_leave_nothing(tmp_path: Path) -> None:
     with pytest.raises(MeshFormatError, match="not found"):
         read_mesh(tmp_path / "nope.obj")
+    (tmp_path / "folder.obj").mkdir()
+    with pytest.raises(MeshFormatError, match="is a folder"):
+        read_mesh(tmp_path / "folder.obj")
+    (tmp_path / "folder.obj").rmdir()
+    (tmp_path / "flat.ply").write_bytes(b"ply\nformat ascii 1.0\nelement vertex 3\n"
+                                        b"property float x\nend_header\n1\n2\n3\n")
+    with pytest.raises(MeshFormatError, match="no 'y' in it"):
+        read_mesh(tmp_path / "flat.ply")
+    (tmp_path / "flat.ply").unlink()
     v = np.zeros((3, 3))
     for faces, vv in (([[0, 1, 3]], v), ([[0, 1, 2]], np.array([[0, 0, 0], [1, 0, 0], [np.inf, 0, 0]]))):
         for ext in (".obj", ".ply"):

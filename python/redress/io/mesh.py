@@ -139,6 +139,10 @@ def _floats(lines: list[str], ncols: int, lineno: list[int], path: Path, what: s
     return out
 
 
+#: OBJ indices at or beyond this magnitude are refused before they reach int64 arrays.
+_INDEX_LIMIT = 2**62
+
+
 def _face_tokens_fast(lines: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Vectorised face parsing for single-space separated lines; None if not applicable."""
     joined = "\n".join(lines)
@@ -161,8 +165,8 @@ def _face_tokens_fast(lines: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndar
             flat = np.fromstring(body, dtype=np.int64, sep=" ")
         except (ValueError, DeprecationWarning):
             return None
-    if flat.size != k * ncorner:
-        return None
+    if flat.size != k * ncorner or (np.abs(flat) >= _INDEX_LIMIT).any():
+        return None  # (numpy clips an index past int64: the slow path names it)
     flat = flat.reshape(-1, k)
     return flat[:, 0], (flat[:, 1] if k > 1 else np.zeros(ncorner, np.int64)), counts
 
@@ -188,12 +192,16 @@ def _face_tokens(
             try:
                 if len(parts) > 3 or parts[0] == "":
                     raise ValueError
-                v_all.append(int(parts[0]))
-                t_all.append(int(parts[1]) if len(parts) > 1 and parts[1] else 0)
+                v, t = int(parts[0]), int(parts[1]) if len(parts) > 1 and parts[1] else 0
             except ValueError:
                 raise MeshFormatError(
                     f"{path}:{n}: cannot parse face corner {tok!r} in {line.strip()!r}"
                 ) from None
+            if max(abs(v), abs(t)) >= _INDEX_LIMIT:  # (it would overflow the index arrays)
+                raise InvalidMeshError(f"{path}:{n}: face corner {tok!r} indexes past any "
+                                       "vertex a file can hold")
+            v_all.append(v)
+            t_all.append(t)
     return np.array(v_all, dtype=np.int64), np.array(t_all, dtype=np.int64), counts
 
 
@@ -230,6 +238,7 @@ def _read_obj(path: Path) -> MeshData:
         text = path.read_text(encoding="utf-8", errors="replace")
     except OSError as exc:
         raise MeshFormatError(f"cannot read mesh file {path}: {exc}") from None
+    text = text.removeprefix("\ufeff")  # a byte-order mark, as Windows editors write
     v_lines: list[str] = []
     vt_lines: list[str] = []
     f_lines: list[str] = []
@@ -302,6 +311,8 @@ def _read_trimesh(path: Path) -> MeshData:
 
     try:
         tm = trimesh.load(path, process=False, force="mesh")
+    except KeyError as exc:  # a field the format needs is missing (a PLY without 'y')
+        raise MeshFormatError(f"cannot parse mesh file {path}: no {exc} in it") from None
     except Exception as exc:  # noqa: BLE001 - trimesh raises assorted types on bad files
         raise MeshFormatError(f"cannot parse mesh file {path}: {exc}") from None
     vertices = np.asarray(tm.vertices, dtype=np.float64).reshape(-1, 3)
@@ -341,7 +352,8 @@ def read_mesh(path: str | os.PathLike[str]) -> MeshData:
     """
     p = Path(path)
     if not p.is_file():
-        raise MeshFormatError(f"mesh file not found: {p}")
+        raise MeshFormatError(f"{p} is a folder, not a mesh file" if p.is_dir()
+                              else f"mesh file not found: {p}")
     suffix = p.suffix.lower()
     if suffix == ".obj":
         return _read_obj(p)
