@@ -393,10 +393,14 @@ def test_sequence_report_dir_maps_every_frame_and_pictures_samples(tmp_path: Pat
     assert [len(p.targets) for p in prims] == [2, 2]
     assert g.accessors[prims[1].attributes.POSITION].count == len(garment.vertices)
     assert "preview.glb" in (rdir / "report.html").read_text()
-    # 2 frames pictured, evenly spaced over 3: the first and the last
-    assert sorted(s for s in srcs if s.startswith("frame_")) == [
-        "frame_0000_curvature.png", "frame_0000_strain.png",
-        "frame_0002_curvature.png", "frame_0002_strain.png"]
+    # 2 frames pictured, evenly spaced over 3: the first and the last; the garment has
+    # UVs, so the threads' stretch and shear are pictured too (and stripped over time).
+    maps = ("curvature", "strain", "strain_u", "strain_v", "shear")
+    assert sorted(s for s in srcs if s.startswith("frame_")) == sorted(
+        f"frame_{k:04d}_{m}.png" for k in (0, 2) for m in maps)
+    assert {f"strip_{m}.png" for m in maps} <= set(srcs)
+    with np.load(rdir / "maps" / "frame_0002.npz") as m:
+        assert np.isfinite(m["strain_u"]).any() and m["shear_deg"].shape == m["stretch"].shape
     assert (rdir / "report.html").read_text().count("<tr>") >= 4  # header + 3 frames
 
 

@@ -5,11 +5,13 @@ Into ``out_dir`` :class:`SequenceReport` writes:
 * ``maps/frame_<k>.npz``: the fit maps of every frame (:meth:`FitMaps.save_npz`: per-vertex
   curvature, strain, signed distance, pinched);
 * ``frame_<k>_{strain,curvature}.png``: front/back/side renderings of the sampled frames
-  (evenly spaced, first and last included);
-* ``strip_strain.png``, ``strip_curvature.png``: the sampled frames side by side (front
+  (evenly spaced, first and last included); with the garment's UVs also
+  ``frame_<k>_{strain_u,strain_v,shear}.png``, the stretch along the pattern's threads and
+  their shear (:data:`redress.report.fit_report.FABRIC_MAPS`);
+* ``strip_<map>.png`` for each of those maps: the sampled frames side by side (front
   view), the garment over time;
-* ``timeline.png``: stretch p99, cusp share, temporal measure, inside count and time per
-  frame, over the frames;
+* ``timeline.png``: stretch p99 (and the threads' u and v p99 and shear p99, with UVs),
+  cusp share, temporal measure, inside count and time per frame, over the frames;
 * ``strain.gif``: the strain map played over the sequence (front view; at most
   :data:`GIF_FRAMES` frames, evenly spaced, at the sequence's frame rate);
 * ``preview.glb``: the body and the garment animated over the same frames (morph
@@ -32,14 +34,14 @@ import numpy as np
 
 from redress.errors import InvalidOptionError
 from redress.report._files import write_bytes_atomic
-from redress.report.colormap import curvature_scale, mark_pinched, strain_scale
-from redress.report.fit_report import FitMaps, _legend, summary_row
+from redress.report.colormap import mark_pinched
+from redress.report.fit_report import FABRIC_MAPS, FitMaps, _legend, _map_colors, _scales, summary_row
 from redress.report.html import write_html
 from redress.report.render import ViewRenderer, figure_png
 
 __all__ = ["SequenceReport", "sampled_frames"]
 
-#: Maps drawn per sampled frame and in the strips.
+#: Maps drawn per sampled frame and in the strips (and :data:`FABRIC_MAPS` with UVs).
 SEQUENCE_MAPS = ("strain", "curvature")
 #: Target of the temporal measure drawn on the timeline (mm, the sequences issue).
 TEMPORAL_TARGET_MM = 5.0
@@ -92,12 +94,14 @@ class SequenceReport:
         self.preview_faces: tuple[np.ndarray, np.ndarray] | None = None
         self.worst_stretch: np.ndarray | None = None
         self.gif_extent: tuple[float, float] | None = None
-        self.scales = {"strain": strain_scale(max_ratio), "curvature": curvature_scale()}
+        self.scales = _scales(max_ratio)
         self.legend = _legend(max_ratio)
         self.rows: list[dict] = []
         self.series: dict[str, list[float]] = {k: [] for k in (
-            "stretch_p99_pct", "cusp_pct", "temporal_p99_mm", "inside_count", "ms")}
-        self.front: dict[str, list[tuple[int, np.ndarray]]] = {m: [] for m in SEQUENCE_MAPS}
+            "stretch_p99_pct", "cusp_pct", "temporal_p99_mm", "inside_count", "ms",
+            "strain_u_p99_pct", "strain_v_p99_pct", "shear_p99_deg")}
+        self.front: dict[str, list[tuple[int, np.ndarray]]] = {
+            m: [] for m in SEQUENCE_MAPS + FABRIC_MAPS}
         self.pictures: list[tuple[str, str]] = []
         self.written: list[Path] = []
 
@@ -117,19 +121,20 @@ class SequenceReport:
             ms = ms.get("total")
         for key, value in (("stretch_p99_pct", row["stretch_p99_pct"]),
                            ("cusp_pct", row["cusp_pct"]), ("inside_count", row["inside_count"]),
-                           ("temporal_p99_mm", temporal_mm), ("ms", ms)):
+                           ("temporal_p99_mm", temporal_mm), ("ms", ms),
+                           *((k, row.get(k)) for k in ("strain_u_p99_pct", "strain_v_p99_pct",
+                                                       "shear_p99_deg"))):
             self.series[key].append(np.nan if value is None else float(value))
         if frame % self.stride == 0:
             self._gif_frame(frame, maps, body_vertices, body_faces)
             self._preview_frame(frame, maps, body_vertices, body_faces)
         if frame not in self.samples:
             return
-        colors = {"strain": self._strain_colors(maps),
-                  "curvature": self.scales["curvature"].colors(maps.curvature_deg)}
+        colors = _map_colors(maps, self.scales)
         views = ("front", "back", "side")
         renderer = ViewRenderer(body_vertices, body_faces, maps.vertices, maps.faces, views,
                                 self.size)
-        for name in SEQUENCE_MAPS:
+        for name in (m for m in SEQUENCE_MAPS + FABRIC_MAPS if m in colors):
             images = renderer.images(colors[name])
             png = f"{stem}_{name}.png"
             caption = f"{self.garment}, frame {frame}: {name}"
@@ -199,7 +204,7 @@ class SequenceReport:
     def close(self, notes: str = "") -> Path:
         """Write the strips, the timeline and ``report.html``; return the HTML's path."""
         strips = []
-        for name in SEQUENCE_MAPS:
+        for name in SEQUENCE_MAPS + FABRIC_MAPS:
             shots = self.front[name]
             if not shots:
                 continue
@@ -235,13 +240,19 @@ class SequenceReport:
 
         s = {k: np.asarray(v, dtype=np.float64) for k, v in self.series.items()}
         frames = np.arange(len(self.rows))
+        stretch = [("stretch_p99_pct", "stretch p99 (%)"), ("cusp_pct", "cusp measure (%)")]
+        threads = [(k, label) for k, label in (("strain_u_p99_pct", "thread u p99 (%)"),
+                                               ("strain_v_p99_pct", "thread v p99 (%)"))
+                   if np.isfinite(s[k]).any()]
+        shear = [("shear_p99_deg", "thread shear p99 (deg)")]
         panels = (
-            (("stretch_p99_pct", "stretch p99 (%)"), ("cusp_pct", "cusp measure (%)")),
+            (*stretch, *threads),
+            *((tuple(shear),) if np.isfinite(s["shear_p99_deg"]).any() else ()),
             (("temporal_p99_mm", "temporal p99 (mm)"),),
             (("inside_count", "inside count"),),
             (("ms", "time per frame (ms)"),),
         )
-        fig = Figure(figsize=(8.0, 8.0), dpi=100)
+        fig = Figure(figsize=(8.0, 2.0 * len(panels)), dpi=100)
         axes = fig.subplots(len(panels), 1, sharex=True)
         for ax, lines in zip(axes, panels):
             for key, label in lines:
