@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["TOLERANCE", "Weld"]
+__all__ = ["TOLERANCE", "Weld", "exact_copies"]
 
 #: Vertices closer than this share of the mesh's bounding-box diagonal are copies of one
 #: (a millionth: 2 µm on a 2 m body, far above float32 rounding of seam copies and far under
@@ -29,11 +29,11 @@ TOLERANCE = 1e-6
 _SMALLEST_SIZE, _LARGEST_SIZE = 1e-100, 1e100
 
 
-def _exact_copies(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The distinct positions ``(u, 3)`` of ``v (n, 3)`` and each vertex's among them
-    ``(n,)``, in sorted order (a lexsort: ``np.unique(axis=0)`` cost 140 ms at 110k
-    vertices, this 20 ms)."""
-    order = np.lexsort((v[:, 2], v[:, 1], v[:, 0]))
+def exact_copies(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct rows ``(u, k)`` of ``v (n, k)`` (positions, UVs) and each row's among
+    them ``(n,)`` (a lexsort: ``np.unique(axis=0)`` cost 140 ms at 110k vertices, this
+    20 ms)."""
+    order = np.lexsort(v.T[::-1])
     s = v[order]
     new = np.ones(len(v), dtype=bool)
     new[1:] = (s[1:] != s[:-1]).any(axis=1)
@@ -77,7 +77,7 @@ class Weld:
             return None  # (distances would under- or overflow; the core names the mesh's size)
         # Exact copies first, as groups: a pair search over a mesh piled on one point
         # listed every pair (13,380 body vertices at the origin: 12 s).
-        unique, copy_of = _exact_copies(v)
+        unique, copy_of = exact_copies(v)
         if len(f) and len(unique) < len(v):
             c = copy_of[f]
             if ((c[:, 0] == c[:, 1]) | (c[:, 1] == c[:, 2]) | (c[:, 0] == c[:, 2])).any():

@@ -98,6 +98,11 @@ def test_seam_split_keeps_a_mesh_without_seams() -> None:
     s = seam_split(9, m.faces, m.texcoords, m.face_texcoords)
     np.testing.assert_array_equal(s.source, np.arange(9))
     np.testing.assert_array_equal(s.faces, m.faces)
+    # A UV stored twice, once as -0.0: one value, so no copy.
+    tex = np.vstack([m.texcoords, [[0.0, 0.5]], [[-0.0, 0.5]]])
+    face_tex = np.full_like(m.face_texcoords, len(tex) - 2)
+    face_tex[0, 0] = len(tex) - 1
+    assert len(seam_split(9, m.faces, tex, face_tex).source) == 9
 
 
 @pytest.mark.parametrize("suffix", [".glb", ".gltf"])

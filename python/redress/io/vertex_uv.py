@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..weld import exact_copies
+
 __all__ = ["SeamSplit", "per_vertex_uv", "seam_split", "without_seam_copies"]
 
 
@@ -53,7 +55,7 @@ def seam_split(n_vertices: int, faces: np.ndarray, texcoords: np.ndarray,
     """
     f = np.asarray(faces, dtype=np.int64).ravel()
     tex = np.asarray(texcoords, dtype=np.float64)[:, :2]
-    value = _value_ids(tex)
+    _, value = exact_copies(tex)  # one id per UV value: two vt entries of it are one
     corner_tex = np.asarray(face_texcoords, dtype=np.int64).ravel()
     key = f * (int(value.max(initial=0)) + 1) + value[corner_tex]  # one (vertex, UV) pair
     order = np.argsort(key, kind="stable")
@@ -79,17 +81,6 @@ def seam_split(n_vertices: int, faces: np.ndarray, texcoords: np.ndarray,
     out_uv = np.zeros((len(source), 2))
     out_uv[index[group]] = tex[corner_tex]
     return SeamSplit(source, index[group].reshape(-1, 3), out_uv)
-
-
-def _value_ids(tex: np.ndarray) -> np.ndarray:
-    """An id per row of ``tex (t, 2)``, equal for rows of equal value (``-0.0`` is ``0.0``)."""
-    bits = np.ascontiguousarray(tex + 0.0).view(np.int64)
-    order = np.lexsort((bits[:, 1], bits[:, 0]))
-    new = np.ones(len(tex), dtype=bool)
-    new[1:] = (bits[order][1:] != bits[order][:-1]).any(axis=1)
-    ids = np.empty(len(tex), dtype=np.int64)
-    ids[order] = np.cumsum(new) - 1
-    return ids
 
 
 def per_vertex_uv(n_vertices: int, faces: np.ndarray, texcoords: np.ndarray | None,
