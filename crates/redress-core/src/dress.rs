@@ -291,31 +291,9 @@ impl Binding {
         state: &mut DressState,
         warm: Option<WarmStart<'_>>,
     ) -> Result<(DressOutput, Vec<DVec3>)> {
-        let out = self.dress_layered_unchecked(posed, layers, opt, state, warm)?;
-        let wild = |p: &DVec3| !p.is_finite() || p.abs().max_element() > 1e6;
-        if let Some(i) = out.0.vertices.iter().position(wild) {
-            // Options far outside what the solvers hold (a drape step of 1e300 s, say)
-            // overflow; the result must never reach the caller as NaN.
-            return Err(Error::InvalidOption(format!(
-                "the dress diverged: garment vertex {i} became non-finite or left ±1e6 m (drape options \
-                 such as dt, the stiffnesses, density or gravity are beyond what the solver \
-                 holds)"
-            )));
-        }
-        Ok(out)
-    }
-
-    fn dress_layered_unchecked(
-        &self,
-        posed: &[DVec3],
-        layers: &[&[DVec3]],
-        opt: &DressOptions,
-        state: &mut DressState,
-        warm: Option<WarmStart<'_>>,
-    ) -> Result<(DressOutput, Vec<DVec3>)> {
         check_options(opt)?;
         if let (Some(proxy), true) = (&self.proxy, layers.is_empty()) {
-            return self.dress_through_proxy(proxy, posed, opt, state, warm);
+            return refuse_diverged(self.dress_through_proxy(proxy, posed, opt, state, warm)?);
         }
         let t_total = Instant::now();
         if layers.len() != self.layers.len() {
@@ -564,7 +542,7 @@ impl Binding {
             ("relax", t_relax),
             ("total", ms(t_total)),
         ];
-        Ok((
+        refuse_diverged((
             DressOutput {
                 vertices: x,
                 velocities,
@@ -574,6 +552,21 @@ impl Binding {
             },
             conformed,
         ))
+    }
+}
+
+/// `out` as it is, or an error when a vertex of its garment is not finite or beyond ±1e6 m:
+/// options far outside what the solvers hold (a drape step of 1e300 s, say) overflow, and
+/// such a result must never reach the caller.
+fn refuse_diverged(out: (DressOutput, Vec<DVec3>)) -> Result<(DressOutput, Vec<DVec3>)> {
+    let wild = |p: &DVec3| !p.is_finite() || p.abs().max_element() > 1e6;
+    match out.0.vertices.iter().position(wild) {
+        Some(i) => Err(Error::InvalidOption(format!(
+            "the dress diverged: garment vertex {i} became non-finite or left ±1e6 m (drape \
+             options such as dt, the stiffnesses, density or gravity are beyond what the \
+             solver holds)"
+        ))),
+        None => Ok(out),
     }
 }
 
