@@ -4,6 +4,7 @@
 use crate::bind::Binding;
 use crate::collider::{Colliders, HitCache};
 use crate::conform::{conform, pin_point, RotationRule};
+use crate::crossing_repair::repair_crossing_edges;
 use crate::cusp_smooth::CuspModel;
 use crate::drape::{drape_in, DrapeModel, DrapeOptions, DrapeReport};
 use crate::dress_proxy::ProxyState;
@@ -517,6 +518,21 @@ impl Binding {
             let t = Instant::now();
             cap_stretch(self, col, &mut x, hints, &pinned, &mut hits, opt);
             t_pa += ms(t);
+        }
+        if opt.edge_recovery && col.count() == 1 {
+            let t = Instant::now();
+            let d: Vec<f64> = hits.iter().map(|h| h.distance).collect();
+            let moved = repair_crossing_edges(
+                col.body,
+                &mut x,
+                &self.working,
+                &d,
+                &pinned,
+                opt.clearance,
+                opt.edge_clearance(),
+            );
+            searched_again_at(col, &x, hints, &mut hits, &moved);
+            t_rec += ms(t);
         }
         let s = col.count();
         let layered = if s > 1 {

@@ -13,6 +13,7 @@ pub mod bind;
 pub mod bvh;
 pub mod collider;
 pub mod conform;
+pub mod crossing_repair;
 pub mod cusp_smooth;
 pub mod drape;
 pub mod dress;

@@ -325,7 +325,7 @@ fn move_by_mean(x: &mut [DVec3], mut pushes: Vec<(u32, DVec3)>) {
 /// shrunk by a relative 1e-9 against the rounding of the distances. Searching only that
 /// part (the segment search prunes on its box) took the first edge sweep of a 110k-vertex
 /// garment wrapped onto its proxy from 19–26 to 10–13 ms (63k edges searched, 2 cores).
-fn between_balls(da: f64, db: f64, len: f64) -> (f64, f64) {
+pub fn between_balls(da: f64, db: f64, len: f64) -> (f64, f64) {
     if len.is_nan() || len <= 0.0 {
         return (0.0, 1.0);
     }

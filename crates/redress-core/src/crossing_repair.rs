@@ -1,0 +1,279 @@
+//! The last repair of a dressed single garment: the few edges still crossing the body after
+//! the closing recovery and the stretch cap get local moves, each kept only where it
+//! leaves fewer of the edges at the vertices it moves crossing (none newly), those
+//! vertices outside and their edges within a stretch bound.
+//!
+//! The closing edge pushes move an edge's two ends by the mean of their edges' pushes, and
+//! vertex recovery moves them back where the body is concave: in a narrow gap between two
+//! body parts, or where a long edge's middle sinks into a bulge while its ends sit on the
+//! far side of their neighbours, the two can undo each other's work to the end (traced on
+//! held-out mixed poses, `bench/heldout.py`: after the closing pass, 9 of the 20 edges left
+//! crossing on seed 7 dipped into the body twice, the middle of their first and last
+//! crossings outside, so no push came at all). Here a move is judged by its outcome
+//! instead: the edge's two ends lifted together, then with their other neighbours at half
+//! the lift, then each end alone, by one, two and four times the lift that takes the
+//! deepest inside stretch of the edge out along its closest-point normal.
+
+use crate::mesh::vertex_edge_rows;
+use crate::position_adjust::Springs;
+use crate::recover::between_balls;
+use crate::surface::Surface;
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Passes over the edges still crossing (each retests the edges at the vertices moved).
+pub const REPAIR_PASSES: usize = 3;
+
+/// Multiples of an edge's lift that its ends are moved by, tried in order.
+const LIFTS: [f64; 3] = [1.0, 2.0, 4.0];
+
+/// Stretch `l / l0 - 1` that a move may take an edge at a moved vertex to (an edge already
+/// beyond it may grow by [`REPAIR_GROWTH`] at most): the dress's default stretch cap.
+pub const REPAIR_STRETCH: f64 = 0.2;
+
+/// How much longer (share of its length) a move may make an edge at a moved vertex that
+/// is already beyond [`REPAIR_STRETCH`]. Where edges still cross after the closing pass,
+/// the garment is often stretched far past the cap already (2.7 at a crossing edge of
+/// male_casualsuit01 on a held-out pose), and no lift keeps them all as long as they
+/// were. Measured on held-out mixed poses (seeds 7 and 13, 32 cases each): edges crossing
+/// the body outside self-contact 14 / 3 with 0.05, 12 / 2 with 0.2, 12 / 2 with 0.5;
+/// the 20 shared cases unchanged in stretch p99 and max at 0.2.
+pub const REPAIR_GROWTH: f64 = 0.2;
+
+/// Whether segment `a → b` crosses the body surface.
+#[inline]
+fn crosses(body: &Surface, a: DVec3, b: DVec3) -> bool {
+    body.bvh.segment_crosses(&body.mesh, a, b)
+}
+
+/// The garment as the repair sees it: its springs and each vertex's `(neighbour, edge)`
+/// rows ([`vertex_edge_rows`]).
+struct Garment<'a> {
+    springs: &'a Springs,
+    offsets: Vec<u32>,
+    rows: Vec<(u32, u32)>,
+}
+
+impl Garment<'_> {
+    /// `v`'s `(neighbour, edge index)` pairs.
+    fn at(&self, v: usize) -> &[(u32, u32)] {
+        &self.rows[self.offsets[v] as usize..self.offsets[v + 1] as usize]
+    }
+
+    /// The edges (indices, sorted) at the vertices `vs` that cross the body.
+    fn crossing_at(&self, body: &Surface, x: &[DVec3], vs: &[usize]) -> Vec<u32> {
+        let mut out: Vec<u32> = vs
+            .iter()
+            .flat_map(|&v| self.at(v).iter().map(move |&(w, k)| (v, w, k)))
+            .filter(|&(v, w, _)| crosses(body, x[v], x[w as usize]))
+            .map(|(_, _, k)| k)
+            .collect();
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+
+    /// Whether every edge at the moved vertices of `was` `(vertex, position before)` is
+    /// within [`REPAIR_STRETCH`] at `x`, or was beyond it and grew by [`REPAIR_GROWTH`] at
+    /// most.
+    fn within_stretch(&self, x: &[DVec3], was: &[(usize, DVec3)]) -> bool {
+        let before = |v: usize| was.iter().find(|m| m.0 == v).map_or(x[v], |m| m.1);
+        was.iter().all(|&(v, pv)| {
+            self.at(v).iter().all(|&(w, k)| {
+                let w = w as usize;
+                let (now, was) = ((x[w] - x[v]).length(), (before(w) - pv).length());
+                let cap = self.springs.rest[k as usize] * (1.0 + REPAIR_STRETCH);
+                now <= cap || (was > cap && now <= was * (1.0 + REPAIR_GROWTH))
+            })
+        })
+    }
+
+    /// The moves tried for the edge `[i, j]`: `(vertex, share of the push)` lists, the two
+    /// ends; the two ends with their other neighbours at half the push (a bump, not a
+    /// spike: ends lifted by the depth of a bulge can stretch their short edges far past
+    /// the cap); each end alone.
+    fn movers(&self, [i, j]: [usize; 2], pinned: &[bool]) -> Vec<Vec<(usize, f64)>> {
+        let mut bump = vec![(i, 1.0), (j, 1.0)];
+        for &v in &[i, j] {
+            for &(w, _) in self.at(v) {
+                let w = w as usize;
+                if !pinned[w] && !bump.iter().any(|m| m.0 == w) {
+                    bump.push((w, 0.5));
+                }
+            }
+        }
+        vec![
+            vec![(i, 1.0), (j, 1.0)],
+            bump,
+            vec![(i, 1.0)],
+            vec![(j, 1.0)],
+        ]
+    }
+}
+
+/// Repair the edges of `springs` crossing `body`: `x` `(n, 3)` metres, moved in place;
+/// `distance` `(n,)` lower bounds of the vertices' distances to the body at `x` (metres,
+/// 0 where unknown: an edge whose ends lie farther from the body, together, than it is
+/// long is not tested); `pinned` `(n,)` vertices are never moved, nor are the edges at
+/// them repaired; a moved vertex keeps at least half of `clearance` (metres) from the body;
+/// `lift` is how far outside (metres) a move aims to take an edge's inside stretch.
+/// Returns the vertices moved, sorted.
+pub fn repair_crossing_edges(
+    body: &Surface,
+    x: &mut [DVec3],
+    springs: &Springs,
+    distance: &[f64],
+    pinned: &[bool],
+    clearance: f64,
+    lift: f64,
+) -> Vec<usize> {
+    let (offsets, rows) = vertex_edge_rows(x.len(), &springs.edges);
+    let g = Garment {
+        springs,
+        offsets,
+        rows,
+    };
+    let edges = &springs.edges;
+    let free = |k: u32| {
+        let e = edges[k as usize];
+        !pinned[e[0] as usize] && !pinned[e[1] as usize]
+    };
+    let mut todo: Vec<u32> = (0..edges.len() as u32)
+        .into_par_iter()
+        .filter(|&k| {
+            let (i, j) = (edges[k as usize][0] as usize, edges[k as usize][1] as usize);
+            let (a, d) = (x[i], x[j] - x[i]);
+            let len = d.length();
+            if !free(k) || distance[i].max(0.0) + distance[j].max(0.0) > len {
+                return false;
+            }
+            let (s0, s1) = between_balls(distance[i], distance[j], len);
+            crosses(body, a + d * s0, a + d * s1)
+        })
+        .collect();
+    let mut moved: Vec<usize> = Vec::new();
+    for _ in 0..REPAIR_PASSES {
+        let mut touched = Vec::new();
+        for &k in &todo {
+            let e = edges[k as usize];
+            let ends = [e[0] as usize, e[1] as usize];
+            if let Some(vs) = repair_one(body, x, &g, pinned, ends, clearance, lift) {
+                touched.extend(vs);
+            }
+        }
+        if touched.is_empty() {
+            break;
+        }
+        touched.sort_unstable();
+        touched.dedup();
+        moved.extend_from_slice(&touched);
+        todo = g.crossing_at(body, x, &touched);
+        todo.retain(|&k| free(k));
+    }
+    moved.sort_unstable();
+    moved.dedup();
+    moved
+}
+
+/// One candidate move of [`repair_one`].
+struct Move {
+    /// `(vertex, share of the lift)`.
+    shares: Vec<(usize, f64)>,
+    /// `(vertex, position)` before the move.
+    was: Vec<(usize, DVec3)>,
+    /// The edges at its vertices crossing the body before the move (sorted).
+    before: Vec<u32>,
+}
+
+impl Move {
+    fn vertices(&self) -> Vec<usize> {
+        self.was.iter().map(|m| m.0).collect()
+    }
+
+    /// Make the move by `push` on `x`; keep it and return `true` where it leaves fewer of
+    /// the edges at its vertices crossing, none newly, its vertices half of `clearance`
+    /// outside and their edges within the stretch bound; else undo it.
+    fn try_push(
+        &self,
+        body: &Surface,
+        g: &Garment<'_>,
+        x: &mut [DVec3],
+        push: DVec3,
+        clearance: f64,
+    ) -> bool {
+        for &(v, share) in &self.shares {
+            x[v] += push * share;
+        }
+        let vs = self.vertices();
+        let kept = g.within_stretch(x, &self.was)
+            && vs
+                .iter()
+                .all(|&v| body.signed_closest(x[v], None).distance >= 0.5 * clearance)
+            && {
+                let after = g.crossing_at(body, x, &vs);
+                // None new: the garment's edges in the body's self-contact zones cross it
+                // anyway, and a move must not trade them for others.
+                after.len() < self.before.len() && after.iter().all(|k| self.before.contains(k))
+            };
+        if !kept {
+            for &(v, p) in &self.was {
+                x[v] = p;
+            }
+        }
+        kept
+    }
+}
+
+/// One crossing edge with ends `[i, j]`: the first of its moves ([`Garment::movers`]) by
+/// the first of [`LIFTS`] times its lift that [`Move::try_push`] keeps; returns the
+/// vertices moved, `None` when none is kept (or the edge no longer crosses).
+fn repair_one(
+    body: &Surface,
+    x: &mut [DVec3],
+    g: &Garment<'_>,
+    pinned: &[bool],
+    ends: [usize; 2],
+    clearance: f64,
+    lift: f64,
+) -> Option<Vec<usize>> {
+    let push = deepest_lift(body, x[ends[0]], x[ends[1]], lift)?;
+    let moves: Vec<Move> = g
+        .movers(ends, pinned)
+        .into_iter()
+        .map(|shares| {
+            let was: Vec<(usize, DVec3)> = shares.iter().map(|&(v, _)| (v, x[v])).collect();
+            let vs: Vec<usize> = was.iter().map(|m| m.0).collect();
+            let before = g.crossing_at(body, x, &vs);
+            Move {
+                shares,
+                was,
+                before,
+            }
+        })
+        .collect();
+    for scale in LIFTS {
+        for m in &moves {
+            if m.try_push(body, g, x, push * scale, clearance) {
+                return Some(m.vertices());
+            }
+        }
+    }
+    None
+}
+
+/// The lift of segment `a → b` that takes the deepest part of it inside the body `lift`
+/// metres out: at the middle of the stretch between consecutive crossings that lies
+/// deepest, its outward normal times `lift` plus that depth; `None` when no such middle is
+/// inside (the edge no longer crosses, or only where the posed body overlaps itself and
+/// the closest-point side says outside).
+fn deepest_lift(body: &Surface, a: DVec3, b: DVec3, lift: f64) -> Option<DVec3> {
+    let mut hits = Vec::new();
+    body.bvh.segment_hits(&body.mesh, a, b, &mut hits);
+    hits.sort_by(|p, q| p.total_cmp(q));
+    let d = b - a;
+    let deepest = hits
+        .windows(2)
+        .map(|w| body.signed_closest(a + d * (0.5 * (w[0] + w[1])), None))
+        .min_by(|p, q| p.distance.total_cmp(&q.distance))?;
+    (deepest.distance < 0.0).then(|| deepest.normal * (lift - deepest.distance))
+}
