@@ -515,11 +515,14 @@ class Binding:
         are shortened at the end, within what keeps the garment out of the body; default
         0.2, 0 = off) and ``cap_passes`` (default 50), ``cusp_steps`` (single garments:
         steps smoothing the sharpest folds before the closing recovery, default 6; 0 = off),
-        ``wrap_relax_iterations`` (a garment bound through a proxy, see :func:`bind`: strain
-        relaxation of the wrapped garment itself before its recovery; default ``None``: 3
-        for a garment of at most 50,000 vertices, 0 above, where its cost would take a
-        100k-vertex dress from about 110 ms to about 280; the shared garments subdivided
-        to 34–39k vertices: stretch p99 0.14–0.33 without it, 0.09–0.29 with 3),
+        ``crossing_repair`` (with ``edge_recovery``: last, the edges still through the body
+        or a layer beneath get local lifts kept only where they leave fewer crossings;
+        default ``True``, about 4% of a dress), ``wrap_relax_iterations`` (a garment bound
+        through a proxy, see :func:`bind`: strain relaxation of the wrapped garment itself
+        before its recovery; default ``None``: 3 for a garment of at most 50,000 vertices,
+        0 above, where its cost would take a 100k-vertex dress from about 110 ms to about
+        280; the shared garments subdivided to 34–39k vertices: stretch p99 0.14–0.33
+        without it, 0.09–0.29 with 3),
         every other option going to the proxy's dress, ``fabric``
         ('woven' | 'stretchy'), drape parameters (``dt``, ``density``,
         ``stretch_stiffness``, ``shear_stiffness``, ``bend_stiffness``, ``damping``,

@@ -107,7 +107,8 @@ def _options(args: argparse.Namespace) -> tuple[dict, dict]:
                                                      "proxy_vertices", "unit")}
     dress_opts = {k: getattr(args, k, None) for k in (
         "clearance", "threshold", "compression", "drape_steps", "fabric", "rotation", "threads",
-        "relax_iterations", "stretch_cap", "cusp_steps", "wrap_relax_iterations")}
+        "relax_iterations", "stretch_cap", "cusp_steps", "wrap_relax_iterations",
+        "crossing_repair")}
     return ({k: v for k, v in bind_opts.items() if v is not None},
             {k: v for k, v in dress_opts.items() if v is not None})
 
@@ -831,6 +832,9 @@ def _dress_options(p: argparse.ArgumentParser, drape: bool = True) -> None:
                    "single garments only)")
     p.add_argument("--cusp-steps", type=int, help="steps smoothing the sharpest folds "
                    "(default 6; 0 = off; single garments only)")
+    p.add_argument("--no-crossing-repair", dest="crossing_repair", action="store_false",
+                   default=None, help="skip the last repair of edges still through the body "
+                   "or a layer beneath (about 4%% of a dress)")
     p.add_argument("--fabric", choices=("woven", "stretchy"), help="drape fabric preset")
     p.add_argument("--proxy-above", type=int, metavar="N",
                    help="dress garments of more than N vertices through a simplified proxy "

@@ -61,6 +61,18 @@ def test_dress_closing_options_reach_the_core(tmp_path: Path) -> None:
     assert json.loads(rep.read_text())["report"]["cusp_moves"] == 0
 
 
+def test_no_crossing_repair_reaches_the_dress_options_and_the_core(tmp_path: Path) -> None:
+    from redress.cli import _options, _parser
+
+    out, rep = tmp_path / "out.obj", tmp_path / "r.json"
+    args = _dress_args(out) + ["--report", str(rep)]
+    assert "crossing_repair" not in _options(_parser().parse_args(args))[1]
+    assert _options(_parser().parse_args(args + ["--no-crossing-repair"]))[1] == {
+        "crossing_repair": False}
+    assert main(args + ["--no-crossing-repair"]) == 0
+    assert json.loads(rep.read_text())["report"]["repair_moves"] == 0
+
+
 def _bad_garment(tmp_path: Path, kind: str) -> Path:
     p = tmp_path / f"{kind}.obj"
     lines = GARMENT.read_text().splitlines()

@@ -72,7 +72,7 @@ def test_layer_figures_match_a_brute_force_count() -> None:
 
 @pytest.mark.parametrize("options", [
     {"rounds": 1, "drape_steps": 1, "edge_recovery": False, "relax_iterations": 3},
-    {"rounds": 2, "drape_steps": 2, "relax_iterations": 3},
+    {"rounds": 2, "drape_steps": 2, "relax_iterations": 3, "crossing_repair": False},
 ])
 def test_issue_layers_report_from_the_last_runs_hits_matches_a_brute_force_count(
         options: dict) -> None:
@@ -94,6 +94,29 @@ def test_issue_layers_report_from_the_last_runs_hits_matches_a_brute_force_count
     for r in (r_in, r_out):
         d, _, _ = _core.signed_distance(posed, body_f, r.vertices)
         assert r.report["inside_body"] == int(((d < 0) & ~r.pinched).sum())
+
+
+def test_crossing_repair_takes_outer_edges_out_of_the_inner_layer() -> None:
+    # Regression (benchmark issue, layered pairs): the last repair lifts the outer layer's
+    # edges still through the inner one (here all of them), leaves the inner layer as it
+    # was and the outer outside the body, and the report's count is still a fresh test's.
+    body_v, body_f = _tube(0.05, 0.6, 60, 40)
+    inner = _tube(0.09, 0.3, 24, 32, y0=0.15, closed=False)
+    outer = _tube(0.0902, 0.3, 13, 20, y0=0.151, closed=False)
+    layers = bind_layers([inner, outer], (body_v, body_f), layer_clearance=0.0, repair=False)
+    posed = _bend(body_v, 0.6, 2 * np.pi / 3)
+    options = {"rounds": 2, "drape_steps": 2, "relax_iterations": 3, "clearance": 0.0}
+    off_in, off_out = layers.dress(posed, crossing_repair=False, **options)
+    on_in, on_out = layers.dress(posed, **options)
+    np.testing.assert_array_equal(on_in.vertices, off_in.vertices)
+    edges = on_out.binding.edges
+    before = _crossing(off_out.vertices, edges, off_in.vertices, inner[1])
+    after = _crossing(on_out.vertices, edges, on_in.vertices, inner[1])
+    assert before > 10  # 89 when written
+    assert after == 0
+    assert on_out.report["crossing_layer_edges"] == 0
+    d, _, _ = _core.signed_distance(posed, body_f, on_out.vertices)
+    assert (d > 0).all()
 
 
 def _stretch(x: np.ndarray, rest: np.ndarray, edges: np.ndarray) -> np.ndarray:

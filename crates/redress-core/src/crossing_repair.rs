@@ -1,6 +1,6 @@
-//! The last repair of a dressed single garment: the few edges still crossing the body after
-//! the closing recovery and the stretch cap get local moves, each kept only where it
-//! leaves fewer of the edges at the vertices it moves crossing (none newly), those
+//! The last repair of a dressed garment: the few edges still crossing the body (or a layer
+//! beneath) after the closing recovery and the stretch cap get local moves, each kept only
+//! where it leaves fewer crossings at the edges of the vertices it moves (none new), those
 //! vertices outside and their edges within a stretch bound.
 //!
 //! The closing edge pushes move an edge's two ends by the mean of their edges' pushes, and
@@ -14,6 +14,7 @@
 //! the lift, then each end alone, by one, two and four times the lift that takes the
 //! deepest inside stretch of the edge out along its closest-point normal.
 
+use crate::collider::Colliders;
 use crate::mesh::vertex_edge_rows;
 use crate::position_adjust::Springs;
 use crate::recover::between_balls;
@@ -40,10 +41,17 @@ pub const REPAIR_STRETCH: f64 = 0.2;
 /// the 20 shared cases unchanged in stretch p99 and max at 0.2.
 pub const REPAIR_GROWTH: f64 = 0.2;
 
-/// Whether segment `a → b` crosses the body surface.
+/// Whether segment `a → b` crosses surface `s`.
 #[inline]
-fn crosses(body: &Surface, a: DVec3, b: DVec3) -> bool {
-    body.bvh.segment_crosses(&body.mesh, a, b)
+fn crosses(s: &Surface, a: DVec3, b: DVec3) -> bool {
+    s.bvh.segment_crosses(&s.mesh, a, b)
+}
+
+/// The surfaces of `col` (0 = body) that segment `a → b` crosses.
+fn crossed<'a>(col: &'a Colliders<'a>, a: DVec3, b: DVec3) -> impl Iterator<Item = u32> + 'a {
+    (0..col.count())
+        .filter(move |&k| crosses(col.surface(k), a, b))
+        .map(|k| k as u32)
 }
 
 /// The garment as the repair sees it: its springs and each vertex's `(neighbour, edge)`
@@ -60,13 +68,13 @@ impl Garment<'_> {
         &self.rows[self.offsets[v] as usize..self.offsets[v + 1] as usize]
     }
 
-    /// The edges (indices, sorted) at the vertices `vs` that cross the body.
-    fn crossing_at(&self, body: &Surface, x: &[DVec3], vs: &[usize]) -> Vec<u32> {
-        let mut out: Vec<u32> = vs
+    /// The crossings `(edge index, surface)` (sorted) of the edges at the vertices `vs`
+    /// with the surfaces of `col`.
+    fn crossing_at(&self, col: &Colliders<'_>, x: &[DVec3], vs: &[usize]) -> Vec<(u32, u32)> {
+        let mut out: Vec<(u32, u32)> = vs
             .iter()
             .flat_map(|&v| self.at(v).iter().map(move |&(w, k)| (v, w, k)))
-            .filter(|&(v, w, _)| crosses(body, x[v], x[w as usize]))
-            .map(|(_, _, k)| k)
+            .flat_map(|(v, w, k)| crossed(col, x[v], x[w as usize]).map(move |s| (k, s)))
             .collect();
         out.sort_unstable();
         out.dedup();
@@ -111,15 +119,17 @@ impl Garment<'_> {
     }
 }
 
-/// Repair the edges of `springs` crossing `body`: `x` `(n, 3)` metres, moved in place;
-/// `distance` `(n,)` lower bounds of the vertices' distances to the body at `x` (metres,
-/// 0 where unknown: an edge whose ends lie farther from the body, together, than it is
-/// long is not tested); `pinned` `(n,)` vertices are never moved, nor are the edges at
-/// them repaired; a moved vertex keeps at least half of `clearance` (metres) from the body;
-/// `lift` is how far outside (metres) a move aims to take an edge's inside stretch.
-/// Returns the vertices moved, sorted.
+/// Repair the edges of `springs` crossing the surfaces of `col` (the body, and the layers
+/// beneath the garment): `x` `(n, 3)` metres, moved in place; `distance` `(n, S)` lower
+/// bounds of the vertices' distances to each surface at `x` (metres, row-major, `S` =
+/// `col.count()`, the body first; their magnitudes are used, 0 where unknown: an edge
+/// whose ends lie farther from a surface, together, than it is long is not tested against
+/// it); `pinned` `(n,)` vertices are never moved, nor are the edges at them repaired; a
+/// moved vertex keeps at least half of `clearance` (metres) from the body and stays in
+/// front of every layer whose side is trusted there; `lift` is how far outside (metres) a
+/// move aims to take an edge's inside stretch. Returns the vertices moved, sorted.
 pub fn repair_crossing_edges(
-    body: &Surface,
+    col: Colliders<'_>,
     x: &mut [DVec3],
     springs: &Springs,
     distance: &[f64],
@@ -138,17 +148,22 @@ pub fn repair_crossing_edges(
         let e = edges[k as usize];
         !pinned[e[0] as usize] && !pinned[e[1] as usize]
     };
+    let n_s = col.count();
     let mut todo: Vec<u32> = (0..edges.len() as u32)
         .into_par_iter()
         .filter(|&k| {
             let (i, j) = (edges[k as usize][0] as usize, edges[k as usize][1] as usize);
             let (a, d) = (x[i], x[j] - x[i]);
             let len = d.length();
-            if !free(k) || distance[i].max(0.0) + distance[j].max(0.0) > len {
-                return false;
-            }
-            let (s0, s1) = between_balls(distance[i], distance[j], len);
-            crosses(body, a + d * s0, a + d * s1)
+            free(k)
+                && (0..n_s).any(|s| {
+                    let (di, dj) = (distance[i * n_s + s].abs(), distance[j * n_s + s].abs());
+                    if di + dj > len {
+                        return false;
+                    }
+                    let (s0, s1) = between_balls(di, dj, len);
+                    crosses(col.surface(s), a + d * s0, a + d * s1)
+                })
         })
         .collect();
     let mut moved: Vec<usize> = Vec::new();
@@ -157,7 +172,7 @@ pub fn repair_crossing_edges(
         for &k in &todo {
             let e = edges[k as usize];
             let ends = [e[0] as usize, e[1] as usize];
-            if let Some(vs) = repair_one(body, x, &g, pinned, ends, clearance, lift) {
+            if let Some(vs) = repair_one(&col, x, &g, pinned, ends, clearance, lift) {
                 touched.extend(vs);
             }
         }
@@ -167,7 +182,12 @@ pub fn repair_crossing_edges(
         touched.sort_unstable();
         touched.dedup();
         moved.extend_from_slice(&touched);
-        todo = g.crossing_at(body, x, &touched);
+        todo = g
+            .crossing_at(&col, x, &touched)
+            .into_iter()
+            .map(|c| c.0)
+            .collect();
+        todo.dedup();
         todo.retain(|&k| free(k));
     }
     moved.sort_unstable();
@@ -181,8 +201,9 @@ struct Move {
     shares: Vec<(usize, f64)>,
     /// `(vertex, position)` before the move.
     was: Vec<(usize, DVec3)>,
-    /// The edges at its vertices crossing the body before the move (sorted).
-    before: Vec<u32>,
+    /// The crossings `(edge, surface)` of the edges at its vertices before the move
+    /// (sorted).
+    before: Vec<(u32, u32)>,
 }
 
 impl Move {
@@ -190,12 +211,12 @@ impl Move {
         self.was.iter().map(|m| m.0).collect()
     }
 
-    /// Make the move by `push` on `x`; keep it and return `true` where it leaves fewer of
-    /// the edges at its vertices crossing, none newly, its vertices half of `clearance`
-    /// outside and their edges within the stretch bound; else undo it.
+    /// Make the move by `push` on `x`; keep it and return `true` where it leaves fewer
+    /// crossings at its vertices' edges, none new, its vertices outside (see
+    /// [`outside`]) and their edges within the stretch bound; else undo it.
     fn try_push(
         &self,
-        body: &Surface,
+        col: &Colliders<'_>,
         g: &Garment<'_>,
         x: &mut [DVec3],
         push: DVec3,
@@ -206,14 +227,12 @@ impl Move {
         }
         let vs = self.vertices();
         let kept = g.within_stretch(x, &self.was)
-            && vs
-                .iter()
-                .all(|&v| body.signed_closest(x[v], None).distance >= 0.5 * clearance)
+            && vs.iter().all(|&v| outside(col, x[v], clearance))
             && {
-                let after = g.crossing_at(body, x, &vs);
+                let after = g.crossing_at(col, x, &vs);
                 // None new: the garment's edges in the body's self-contact zones cross it
                 // anyway, and a move must not trade them for others.
-                after.len() < self.before.len() && after.iter().all(|k| self.before.contains(k))
+                after.len() < self.before.len() && after.iter().all(|c| self.before.contains(c))
             };
         if !kept {
             for &(v, p) in &self.was {
@@ -224,11 +243,21 @@ impl Move {
     }
 }
 
+/// Whether `p` is at least half of `clearance` from the body and in front of every layer
+/// whose side is trusted there ([`Colliders::trusted`]).
+fn outside(col: &Colliders<'_>, p: DVec3, clearance: f64) -> bool {
+    col.body.signed_closest(p, None).distance >= 0.5 * clearance
+        && (1..col.count()).all(|k| {
+            let h = col.closest_on(k, p, None);
+            !col.trusted(k, &h) || h.distance >= 0.0
+        })
+}
+
 /// One crossing edge with ends `[i, j]`: the first of its moves ([`Garment::movers`]) by
 /// the first of [`LIFTS`] times its lift that [`Move::try_push`] keeps; returns the
 /// vertices moved, `None` when none is kept (or the edge no longer crosses).
 fn repair_one(
-    body: &Surface,
+    col: &Colliders<'_>,
     x: &mut [DVec3],
     g: &Garment<'_>,
     pinned: &[bool],
@@ -236,14 +265,19 @@ fn repair_one(
     clearance: f64,
     lift: f64,
 ) -> Option<Vec<usize>> {
-    let push = deepest_lift(body, x[ends[0]], x[ends[1]], lift)?;
+    let (a, b) = (x[ends[0]], x[ends[1]]);
+    let push = deepest_lift(col.body, a, b, lift).or_else(|| {
+        (1..col.count())
+            .rev()
+            .find_map(|k| layer_lift(col, k, a, b, lift))
+    })?;
     let moves: Vec<Move> = g
         .movers(ends, pinned)
         .into_iter()
         .map(|shares| {
             let was: Vec<(usize, DVec3)> = shares.iter().map(|&(v, _)| (v, x[v])).collect();
             let vs: Vec<usize> = was.iter().map(|m| m.0).collect();
-            let before = g.crossing_at(body, x, &vs);
+            let before = g.crossing_at(col, x, &vs);
             Move {
                 shares,
                 was,
@@ -253,7 +287,7 @@ fn repair_one(
         .collect();
     for scale in LIFTS {
         for m in &moves {
-            if m.try_push(body, g, x, push * scale, clearance) {
+            if m.try_push(col, g, x, push * scale, clearance) {
                 return Some(m.vertices());
             }
         }
@@ -264,8 +298,8 @@ fn repair_one(
 /// The lift of segment `a → b` that takes the deepest part of it inside the body `lift`
 /// metres out: at the middle of the stretch between consecutive crossings that lies
 /// deepest, its outward normal times `lift` plus that depth; `None` when no such middle is
-/// inside (the edge no longer crosses, or only where the posed body overlaps itself and
-/// the closest-point side says outside).
+/// inside (the edge does not cross the body, or only where the posed body overlaps itself
+/// and the closest-point side says outside).
 fn deepest_lift(body: &Surface, a: DVec3, b: DVec3, lift: f64) -> Option<DVec3> {
     let mut hits = Vec::new();
     body.bvh.segment_hits(&body.mesh, a, b, &mut hits);
@@ -274,6 +308,31 @@ fn deepest_lift(body: &Surface, a: DVec3, b: DVec3, lift: f64) -> Option<DVec3> 
     let deepest = hits
         .windows(2)
         .map(|w| body.signed_closest(a + d * (0.5 * (w[0] + w[1])), None))
+        .min_by(|p, q| p.distance.total_cmp(&q.distance))?;
+    (deepest.distance < 0.0).then(|| deepest.normal * (lift - deepest.distance))
+}
+
+/// The lift of segment `a → b` that takes it out in front of layer `k` of `col`, `lift`
+/// metres: with one end behind the layer (an odd number of crossings), along the normal of
+/// the triangle crossed first, by that end's depth behind its plane; else as
+/// [`deepest_lift`], with the layer's one-sided closest-point side. `None` when `a → b`
+/// does not cross the layer.
+fn layer_lift(col: &Colliders<'_>, k: usize, a: DVec3, b: DVec3, lift: f64) -> Option<DVec3> {
+    let layer = col.surface(k);
+    let mut hits = Vec::new();
+    layer.bvh.segment_hits_tri(&layer.mesh, a, b, &mut hits);
+    hits.sort_by(|p, q| p.0.total_cmp(&q.0).then(p.1.cmp(&q.1)));
+    let d = b - a;
+    if hits.len() % 2 == 1 {
+        let (t, tri) = hits[0];
+        let n = layer.normals.face[tri as usize];
+        let c = a + d * t;
+        let behind = if d.dot(n) > 0.0 { a } else { b };
+        return Some(n * (lift - (behind - c).dot(n)));
+    }
+    let deepest = hits
+        .windows(2)
+        .map(|w| col.closest_on(k, a + d * (0.5 * (w[0].0 + w[1].0)), Some(w[0].1)))
         .min_by(|p, q| p.distance.total_cmp(&q.distance))?;
     (deepest.distance < 0.0).then(|| deepest.normal * (lift - deepest.distance))
 }

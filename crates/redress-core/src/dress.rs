@@ -74,6 +74,13 @@ pub struct DressOptions {
     /// Single garments: steps of cusp smoothing after the relaxation, before the closing
     /// recovery ([`crate::cusp_smooth`]; 0 = off).
     pub cusp_steps: usize,
+    /// Last, the edges still crossing the body or a layer beneath get local lifts kept only
+    /// where they leave fewer crossings ([`crate::crossing_repair`]; with `edge_recovery`).
+    /// Measured on held-out mixed poses (`bench/heldout.py`, seeds 7 and 13): edges
+    /// crossing the body outside self-contact 20 → 12 and 5 → 2 in all; on the shared
+    /// layered pairs × 5 poses, outer edges through the inner layer mean 0.056% → 0.027%,
+    /// worst 0.109% → 0.062%; about 2 ms (4.5%) more on female_sportsuit01, one core.
+    pub crossing_repair: bool,
     /// Garments dressed through a proxy ([`crate::dress_proxy`]): strain-relaxation
     /// iterations of the garment itself once wrapped, before its recovery (0 = off; `None`
     /// = [`WRAP_RELAX_AUTO`] for a garment of at most [`WRAP_RELAX_UP_TO`] vertices, 0 for
@@ -131,6 +138,7 @@ impl Default for DressOptions {
             stretch_cap: 0.2,
             cap_passes: 50,
             cusp_steps: 6,
+            crossing_repair: true,
             wrap_relax_iterations: None,
         }
     }
@@ -170,6 +178,8 @@ pub struct DressReport {
     pub relax: RelaxReport,
     /// Vertex moves made by cusp smoothing, all steps together.
     pub cusp_moves: usize,
+    /// Vertices moved by the crossing repair ([`DressOptions::crossing_repair`]).
+    pub repair_moves: usize,
 }
 
 /// A dressed pose.
@@ -519,11 +529,21 @@ impl Binding {
             cap_stretch(self, col, &mut x, hints, &pinned, &mut hits, opt);
             t_pa += ms(t);
         }
-        if opt.edge_recovery && col.count() == 1 {
+        if opt.edge_recovery && opt.crossing_repair {
             let t = Instant::now();
-            let d: Vec<f64> = hits.iter().map(|h| h.distance).collect();
+            let s = col.count();
+            // Every surface's distances: over layers a vertex's deciding hit can be a layer's.
+            let d: Vec<f64> = if s > 1 {
+                cache
+                    .every(&col, &x, hints)
+                    .iter()
+                    .map(|h| h.distance)
+                    .collect()
+            } else {
+                hits.iter().map(|h| h.distance).collect()
+            };
             let moved = repair_crossing_edges(
-                col.body,
+                col,
                 &mut x,
                 &self.working,
                 &d,
@@ -531,7 +551,10 @@ impl Binding {
                 opt.clearance,
                 opt.edge_clearance(),
             );
-            searched_again_at(col, &x, hints, &mut hits, &moved);
+            if s == 1 {
+                searched_again_at(col, &x, hints, &mut hits, &moved);
+            }
+            report.repair_moves = moved.len();
             t_rec += ms(t);
         }
         let s = col.count();

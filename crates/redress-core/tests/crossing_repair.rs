@@ -6,6 +6,7 @@ mod common;
 
 use common::*;
 use redress_core::bvh::traverse::segment_triangle;
+use redress_core::collider::Colliders;
 use redress_core::crossing_repair::{repair_crossing_edges, REPAIR_STRETCH};
 use redress_core::mesh::{edge_lengths, unique_edges};
 use redress_core::position_adjust::Springs;
@@ -80,7 +81,7 @@ fn repaired(c: &Case, pinned: &[bool]) -> (Vec<DVec3>, Vec<usize>) {
         .map(|&p| s.signed_closest(p, None).distance)
         .collect();
     let moved = repair_crossing_edges(
-        &s,
+        Colliders::body(&s),
         &mut x,
         &c.springs,
         &d,
@@ -207,4 +208,59 @@ fn no_lift_stretches_an_edge_past_the_bound() {
         [true, false, false]
     );
     assert_eq!(x, c.x);
+}
+
+#[test]
+fn edges_through_a_layer_beneath_are_lifted_in_front_of_it() {
+    // A layer: a band of fine triangles 4 mm off the sphere (facing out). The garment: a
+    // coarse band 6 mm off it, whose chords (sagitta about 4 mm) sink through the layer but
+    // stay clear of the body.
+    let body = Surface::new(sphere(DVec3::ZERO, R, 48, 96));
+    let ring = |k: usize, off: f64| {
+        let (mut x, f) = band(k, 0.01, 0);
+        let scale = (R + off) / (R + CLEARANCE);
+        for p in &mut x {
+            *p *= scale;
+        }
+        (x, f)
+    };
+    let (lx, lf) = ring(80, 0.004);
+    let layer = Surface::new(TriMesh::new(lx, lf, "layer").expect("valid layer"));
+    let (x0, faces) = ring(12, 0.006);
+    let edges = unique_edges(&faces);
+    let rest = edge_lengths(&x0, &edges);
+    let springs = Springs { edges, rest };
+    let before = crossing_naive(&layer.mesh, &x0, &springs.edges);
+    assert!(
+        before.iter().filter(|&&b| b).count() >= 10,
+        "fixture must cross the layer"
+    );
+    assert!(crossing_naive(&body.mesh, &x0, &springs.edges)
+        .iter()
+        .all(|&b| !b));
+    let layers = [layer];
+    let col = Colliders::new(&body, &layers);
+    let mut x = x0.clone();
+    // (n, 2): the body's distances, the layer's unknown (0).
+    let d: Vec<f64> = x
+        .iter()
+        .flat_map(|&p| [body.signed_closest(p, None).distance, 0.0])
+        .collect();
+    let pinned = vec![false; x.len()];
+    let moved = repair_crossing_edges(col, &mut x, &springs, &d, &pinned, CLEARANCE, 0.001);
+    assert!(!moved.is_empty(), "nothing moved");
+    let after = crossing_naive(&layers[0].mesh, &x, &springs.edges);
+    assert_eq!(
+        after.iter().filter(|&&a| a).count(),
+        0,
+        "before {}",
+        before.iter().filter(|&&b| b).count()
+    );
+    assert!(crossing_naive(&body.mesh, &x, &springs.edges)
+        .iter()
+        .all(|&b| !b));
+    for (e, &l0) in springs.edges.iter().zip(&springs.rest) {
+        let l = (x[e[1] as usize] - x[e[0] as usize]).length();
+        assert!(l <= l0 * (1.0 + REPAIR_STRETCH) * (1.0 + 1e-12));
+    }
 }

@@ -242,6 +242,7 @@ fn dress_options(o: Option<&Bound<'_, PyDict>>) -> PyResult<(core::DressOptions,
         stretch_cap: r.get("stretch_cap", d.stretch_cap)?,
         cap_passes: r.get("cap_passes", d.cap_passes)?,
         cusp_steps: r.get("cusp_steps", d.cusp_steps)?,
+        crossing_repair: r.get("crossing_repair", d.crossing_repair)?,
         wrap_relax_iterations: r.get("wrap_relax_iterations", d.wrap_relax_iterations)?,
     };
     let threads: usize = r.get("threads", 0usize)?;
@@ -342,6 +343,7 @@ fn report_dict<'py>(py: Python<'py>, out: &core::DressOutput) -> PyResult<Bound<
     d.set_item("relax_cg_residual", r.relax.cg_residual)?;
     d.set_item("relax_restarts", r.relax.restarts)?;
     d.set_item("cusp_moves", r.cusp_moves)?;
+    d.set_item("repair_moves", r.repair_moves)?;
     Ok(d)
 }
 
