@@ -48,16 +48,22 @@ def test_issue_layers_the_api_is_on_the_package_as_the_issue_names_it() -> None:
     assert [r.vertices.shape for r in layers.dress(body_v)] == [inner[0].shape, outer[0].shape]
 
 
+def _crossing_tubes(inner_r: float, outer_r: float) -> tuple:
+    """An inner and an outer open tube of other tessellations on nearly one radius over a
+    bent tube body, bound without rest repair: ``(body_f, layers, posed, inner)``."""
+    body_v, body_f = _tube(0.05, 0.6, 60, 40)
+    inner = _tube(inner_r, 0.3, 24, 32, y0=0.15, closed=False)
+    outer = _tube(outer_r, 0.3, 13, 20, y0=0.151, closed=False)
+    layers = bind_layers([inner, outer], (body_v, body_f), layer_clearance=0.0, repair=False)
+    return body_f, layers, _bend(body_v, 0.6, 2 * np.pi / 3), inner
+
+
 def test_layer_figures_match_a_brute_force_count() -> None:
     # The core counts the layer figures on its own posed surfaces; check them against a
     # fresh test of every edge and vertex, on a dress that leaves many crossings: an outer
     # tube of another tessellation on the inner one's radius, no rest repair, no edge
     # recovery.
-    body_v, body_f = _tube(0.05, 0.6, 60, 40)
-    inner = _tube(0.056, 0.3, 24, 32, y0=0.15, closed=False)
-    outer = _tube(0.0562, 0.3, 13, 20, y0=0.151, closed=False)
-    layers = bind_layers([inner, outer], (body_v, body_f), layer_clearance=0.0, repair=False)
-    posed = _bend(body_v, 0.6, 2 * np.pi / 3)
+    body_f, layers, posed, inner = _crossing_tubes(0.056, 0.0562)
     r_in, r_out = layers.dress(posed, rounds=0, drape_steps=0, edge_recovery=False,
                                clearance=0.0, relax_iterations=0)
     expected = _crossing(r_out.vertices, r_out.binding.edges, r_in.vertices, inner[1])
@@ -82,11 +88,7 @@ def test_issue_layers_report_from_the_last_runs_hits_matches_a_brute_force_count
     # drape and a relaxation between the two runs, the counts must still be a fresh test's.
     # The layers 4 cm off the body: their edges are all farther from it, end to end, than
     # they are long, so a reach test on the wrong surface would skip every one.
-    body_v, body_f = _tube(0.05, 0.6, 60, 40)
-    inner = _tube(0.09, 0.3, 24, 32, y0=0.15, closed=False)
-    outer = _tube(0.0902, 0.3, 13, 20, y0=0.151, closed=False)
-    layers = bind_layers([inner, outer], (body_v, body_f), layer_clearance=0.0, repair=False)
-    posed = _bend(body_v, 0.6, 2 * np.pi / 3)
+    body_f, layers, posed, inner = _crossing_tubes(0.09, 0.0902)
     r_in, r_out = layers.dress(posed, clearance=0.0, **options)
     expected = _crossing(r_out.vertices, r_out.binding.edges, r_in.vertices, inner[1])
     assert expected > 10
@@ -100,11 +102,7 @@ def test_crossing_repair_takes_outer_edges_out_of_the_inner_layer() -> None:
     # Regression (benchmark issue, layered pairs): the last repair lifts the outer layer's
     # edges still through the inner one (here all of them), leaves the inner layer as it
     # was and the outer outside the body, and the report's count is still a fresh test's.
-    body_v, body_f = _tube(0.05, 0.6, 60, 40)
-    inner = _tube(0.09, 0.3, 24, 32, y0=0.15, closed=False)
-    outer = _tube(0.0902, 0.3, 13, 20, y0=0.151, closed=False)
-    layers = bind_layers([inner, outer], (body_v, body_f), layer_clearance=0.0, repair=False)
-    posed = _bend(body_v, 0.6, 2 * np.pi / 3)
+    body_f, layers, posed, inner = _crossing_tubes(0.09, 0.0902)
     options = {"rounds": 2, "drape_steps": 2, "relax_iterations": 3, "clearance": 0.0}
     off_in, off_out = layers.dress(posed, crossing_repair=False, **options)
     on_in, on_out = layers.dress(posed, **options)
