@@ -21,6 +21,7 @@ use crate::recover::between_balls;
 use crate::surface::Surface;
 use glam::DVec3;
 use rayon::prelude::*;
+use std::cell::OnceCell;
 
 /// Passes over the edges still crossing (each retests the edges at the vertices moved).
 pub const REPAIR_PASSES: usize = 3;
@@ -36,9 +37,10 @@ pub const REPAIR_STRETCH: f64 = 0.2;
 /// is already beyond [`REPAIR_STRETCH`]. Where edges still cross after the closing pass,
 /// the garment is often stretched far past the cap already (2.7 at a crossing edge of
 /// male_casualsuit01 on a held-out pose), and no lift keeps them all as long as they
-/// were. Measured on held-out mixed poses (seeds 7 and 13, 32 cases each): edges crossing
-/// the body outside self-contact 14 / 3 with 0.05, 12 / 2 with 0.2, 12 / 2 with 0.5;
-/// the 20 shared cases unchanged in stretch p99 and max at 0.2.
+/// were. Measured on held-out mixed poses (seeds 7 and 13, 32 cases each), edges crossing
+/// the body outside self-contact in all: 20 / 5 without the repair, 13 / 2 with it at 0.2;
+/// with a looser form of the bound (an edge within the cap could grow too) 14 / 3 at 0.05,
+/// 12 / 2 at 0.2 and at 0.5. The 20 shared cases: stretch p99 and max unchanged at 0.2.
 pub const REPAIR_GROWTH: f64 = 0.2;
 
 /// Whether segment `a → b` crosses surface `s`.
@@ -79,6 +81,32 @@ impl Garment<'_> {
         out.sort_unstable();
         out.dedup();
         out
+    }
+
+    /// Whether the crossings of the edges at the vertices `vs` at `x` are fewer than
+    /// `before` (sorted, as [`Garment::crossing_at`] gives them) and all among them; stops
+    /// at the first new one.
+    fn fewer_none_new(
+        &self,
+        col: &Colliders<'_>,
+        x: &[DVec3],
+        vs: &[usize],
+        before: &[(u32, u32)],
+    ) -> bool {
+        let mut found: Vec<(u32, u32)> = Vec::new();
+        for &v in vs {
+            for &(w, k) in self.at(v) {
+                for s in crossed(col, x[v], x[w as usize]) {
+                    if before.binary_search(&(k, s)).is_err() {
+                        return false;
+                    }
+                    if !found.contains(&(k, s)) {
+                        found.push((k, s));
+                    }
+                }
+            }
+        }
+        found.len() < before.len()
     }
 
     /// Whether every edge at the moved vertices of `was` `(vertex, position before)` is
@@ -202,8 +230,8 @@ struct Move {
     /// `(vertex, position)` before the move.
     was: Vec<(usize, DVec3)>,
     /// The crossings `(edge, surface)` of the edges at its vertices before the move
-    /// (sorted).
-    before: Vec<(u32, u32)>,
+    /// (sorted), found at its first try.
+    before: OnceCell<Vec<(u32, u32)>>,
 }
 
 impl Move {
@@ -222,18 +250,19 @@ impl Move {
         push: DVec3,
         clearance: f64,
     ) -> bool {
+        let vs = self.vertices();
+        let before = self.before.get_or_init(|| g.crossing_at(col, x, &vs));
+        if before.is_empty() {
+            return false;
+        }
         for &(v, share) in &self.shares {
             x[v] += push * share;
         }
-        let vs = self.vertices();
+        // Cheapest test first; none new: the garment's edges in the body's self-contact
+        // zones cross it anyway, and a move must not trade them for others.
         let kept = g.within_stretch(x, &self.was)
             && vs.iter().all(|&v| outside(col, x[v], clearance))
-            && {
-                let after = g.crossing_at(col, x, &vs);
-                // None new: the garment's edges in the body's self-contact zones cross it
-                // anyway, and a move must not trade them for others.
-                after.len() < self.before.len() && after.iter().all(|c| self.before.contains(c))
-            };
+            && g.fewer_none_new(col, x, &vs, before);
         if !kept {
             for &(v, p) in &self.was {
                 x[v] = p;
@@ -276,12 +305,10 @@ fn repair_one(
         .into_iter()
         .map(|shares| {
             let was: Vec<(usize, DVec3)> = shares.iter().map(|&(v, _)| (v, x[v])).collect();
-            let vs: Vec<usize> = was.iter().map(|m| m.0).collect();
-            let before = g.crossing_at(col, x, &vs);
             Move {
                 shares,
                 was,
-                before,
+                before: OnceCell::new(),
             }
         })
         .collect();

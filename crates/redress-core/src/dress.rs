@@ -77,7 +77,7 @@ pub struct DressOptions {
     /// Last, the edges still crossing the body or a layer beneath get local lifts kept only
     /// where they leave fewer crossings ([`crate::crossing_repair`]; with `edge_recovery`).
     /// Measured on held-out mixed poses (`bench/heldout.py`, seeds 7 and 13): edges
-    /// crossing the body outside self-contact 20 → 12 and 5 → 2 in all; on the shared
+    /// crossing the body outside self-contact 20 → 13 and 5 → 2 in all; on the shared
     /// layered pairs × 5 poses, outer edges through the inner layer mean 0.056% → 0.027%,
     /// worst 0.109% → 0.062%; about 2 ms (4.5%) more on female_sportsuit01, one core.
     pub crossing_repair: bool,
