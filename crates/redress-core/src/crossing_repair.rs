@@ -12,7 +12,8 @@
 //! crossings outside, so no push came at all). Here a move is judged by its outcome
 //! instead: the edge's two ends lifted together, then with their other neighbours at half
 //! the lift, then each end alone, by one, two and four times the lift that takes the
-//! deepest inside stretch of the edge out along its closest-point normal.
+//! deepest inside stretch of the edge out along its closest-point normal (through a layer:
+//! the crossed triangle's normal with one end behind it, else the deepest middle behind it).
 
 use crate::collider::Colliders;
 use crate::mesh::vertex_edge_rows;
@@ -177,6 +178,7 @@ pub fn repair_crossing_edges(
         !pinned[e[0] as usize] && !pinned[e[1] as usize]
     };
     let n_s = col.count();
+    debug_assert_eq!(distance.len(), x.len() * n_s);
     let mut todo: Vec<u32> = (0..edges.len() as u32)
         .into_par_iter()
         .filter(|&k| {

@@ -75,7 +75,8 @@ pub struct DressOptions {
     /// recovery ([`crate::cusp_smooth`]; 0 = off).
     pub cusp_steps: usize,
     /// Last, the edges still crossing the body or a layer beneath get local lifts kept only
-    /// where they leave fewer crossings ([`crate::crossing_repair`]; with `edge_recovery`).
+    /// where they leave fewer crossings ([`crate::crossing_repair`]; with `edge_recovery`;
+    /// through a proxy, the proxy's edges).
     /// Measured on held-out mixed poses (`bench/heldout.py`, seeds 7 and 13): edges
     /// crossing the body outside self-contact 20 → 13 and 5 → 2 in all; on the shared
     /// layered pairs × 5 poses, outer edges through the inner layer mean 0.056% → 0.027%,
@@ -192,7 +193,8 @@ pub struct DressOutput {
     /// Pinched vertices `(n,)`.
     pub pinched: Vec<bool>,
     /// Milliseconds per stage: refit (body to the pose), conform, position_adjust (the
-    /// stretch cap included), recovery, drape, relax (cusp smoothing included), total.
+    /// stretch cap included), recovery (the crossing repair included), drape, relax (cusp
+    /// smoothing included), total.
     pub timings_ms: Vec<(&'static str, f64)>,
     /// Quality figures.
     pub report: DressReport,
