@@ -253,24 +253,38 @@ impl Move {
         clearance: f64,
     ) -> bool {
         let vs = self.vertices();
-        let before = self.before.get_or_init(|| g.crossing_at(col, x, &vs));
-        if before.is_empty() {
-            return false;
-        }
-        for &(v, share) in &self.shares {
-            x[v] += push * share;
-        }
-        // Cheapest test first; none new: the garment's edges in the body's self-contact
-        // zones cross it anyway, and a move must not trade them for others.
-        let kept = g.within_stretch(x, &self.was)
-            && vs.iter().all(|&v| outside(col, x[v], clearance))
-            && g.fewer_none_new(col, x, &vs, before);
-        if !kept {
-            for &(v, p) in &self.was {
-                x[v] = p;
+        let lift = |x: &mut [DVec3]| {
+            for &(v, share) in &self.shares {
+                x[v] += push * share;
             }
+        };
+        lift(x);
+        // Cheapest tests first; the crossings before the move are found (at the positions
+        // before it) only for a move that passes them.
+        let mut kept =
+            g.within_stretch(x, &self.was) && vs.iter().all(|&v| outside(col, x[v], clearance));
+        if kept {
+            if self.before.get().is_none() {
+                self.undo(x);
+                let _ = self.before.set(g.crossing_at(col, x, &vs));
+                lift(x);
+            }
+            let before = self.before.get().map_or(&[][..], |b| &b[..]);
+            // None new: the garment's edges in the body's self-contact zones cross it
+            // anyway, and a move must not trade them for others.
+            kept = !before.is_empty() && g.fewer_none_new(col, x, &vs, before);
+        }
+        if !kept {
+            self.undo(x);
         }
         kept
+    }
+
+    /// Put its vertices back where they were before it.
+    fn undo(&self, x: &mut [DVec3]) {
+        for &(v, p) in &self.was {
+            x[v] = p;
+        }
     }
 }
 
