@@ -517,7 +517,7 @@ class Binding:
         steps smoothing the sharpest folds before the closing recovery, default 6; 0 = off),
         ``crossing_repair`` (with ``edge_recovery``: last, the edges still through the body
         or a layer beneath get local lifts kept only where they leave fewer crossings;
-        default ``True``, about 4% of a dress), ``wrap_relax_iterations`` (a garment bound
+        default ``True``, about 4–5% of a dress), ``wrap_relax_iterations`` (a garment bound
         through a proxy, see :func:`bind`: strain relaxation of the wrapped garment itself
         before its recovery; default ``None``: 3 for a garment of at most 50,000 vertices,
         0 above, where its cost would take a 100k-vertex dress from about 110 ms to about

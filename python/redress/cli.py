@@ -834,7 +834,7 @@ def _dress_options(p: argparse.ArgumentParser, drape: bool = True) -> None:
                    "(default 6; 0 = off; single garments only)")
     p.add_argument("--no-crossing-repair", dest="crossing_repair", action="store_false",
                    default=None, help="skip the last repair of edges still through the body "
-                   "or a layer beneath (about 4%% of a dress)")
+                   "or a layer beneath (about 4-5%% of a dress)")
     p.add_argument("--fabric", choices=("woven", "stretchy"), help="drape fabric preset")
     p.add_argument("--proxy-above", type=int, metavar="N",
                    help="dress garments of more than N vertices through a simplified proxy "

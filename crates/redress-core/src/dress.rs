@@ -80,7 +80,7 @@ pub struct DressOptions {
     /// Measured on held-out mixed poses (`bench/heldout.py`, seeds 7 and 13): edges
     /// crossing the body outside self-contact 20 → 13 and 5 → 2 in all; on the shared
     /// layered pairs × 5 poses, outer edges through the inner layer mean 0.056% → 0.027%,
-    /// worst 0.109% → 0.062%; about 2 ms (4.5%) more on female_sportsuit01, one core.
+    /// worst 0.109% → 0.062%; about 2.5–3 ms (4–5%) more on female_sportsuit01, one core.
     pub crossing_repair: bool,
     /// Garments dressed through a proxy ([`crate::dress_proxy`]): strain-relaxation
     /// iterations of the garment itself once wrapped, before its recovery (0 = off; `None`
