@@ -61,7 +61,10 @@ def test_dress_closing_options_reach_the_core(tmp_path: Path) -> None:
     assert json.loads(rep.read_text())["report"]["cusp_moves"] == 0
 
 
-def test_no_crossing_repair_reaches_the_dress_options_and_the_core(tmp_path: Path) -> None:
+def test_no_crossing_repair_reaches_the_dress_options(tmp_path: Path) -> None:
+    # The flag becomes the dress option, and a dress given it runs and reports its count.
+    # (On the bundled run01 the repair moves nothing either way: that it acts is checked in
+    # tests/python/test_layers.py and crates/redress-core/tests/crossing_repair.rs.)
     from redress.cli import _options, _parser
 
     out, rep = tmp_path / "out.obj", tmp_path / "r.json"
